@@ -1,0 +1,374 @@
+"""Model building, static equilibrium and time stepping of the coupled system.
+
+``build_model`` turns a resolved configuration into arrays (mesh, banded track matrices,
+vehicle matrices, operators for outputs). ``run_batch`` advances S realisations of the track
+(per-element k1, k2 and irregularity may differ) under the same vehicle from their static
+equilibria, through the compiled kernel, and returns raw arrays. ``results.py`` labels them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from . import fem, kernel
+from .config import load_config, slab_properties, vehicle_parameters
+from .contact import hertz_coefficient
+from .errors import ConfigError, SimulationError
+from .track import HALF_BAND, Mesh, TrackProperties, assemble, band_to_lower
+from .vehicle import MovingLoads, TenDofVehicle
+
+__all__ = ["Model", "BatchResult", "build_model", "run_batch", "static_solution"]
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything a run needs that does not depend on the realisation."""
+
+    cfg: dict
+    mesh: Mesh
+    props: TrackProperties
+    M: np.ndarray
+    C: np.ndarray
+    vehicle: TenDofVehicle | None
+    loads: MovingLoads | None
+    x0: np.ndarray  # initial wheel positions (m), leading first
+    speed: float
+    dt: float
+    n_steps: int
+    coef: np.ndarray  # Newmark a0..a5
+    CH: float
+    obs_x: np.ndarray
+    obs_idx: np.ndarray
+    obs_coef: np.ndarray
+    zone_nodes: np.ndarray
+    env_idx: np.ndarray
+    env_coef: np.ndarray
+
+    @property
+    def n_wheels(self) -> int:
+        return self.x0.size
+
+    @property
+    def static_wheel_loads(self) -> np.ndarray:
+        if self.vehicle is None:
+            return np.asarray(self.loads.loads, dtype=float)
+        return np.full(4, self.vehicle.static_wheel_load)
+
+    def wheel_positions(self, times: np.ndarray) -> np.ndarray:
+        return self.x0[None, :] + self.speed * np.asarray(times)[:, None]
+
+
+def newmark_coefficients(dt: float, beta: float, gamma: float) -> np.ndarray:
+    """a0..a5 of the displacement form of Newmark's method."""
+    return np.array([1 / (beta * dt**2), gamma / (beta * dt), 1 / (beta * dt), 1 / (2 * beta) - 1,
+                     gamma / beta - 1, dt / 2 * (gamma / beta - 2)])
+
+
+def _point_operator(mesh: Mesh, x: float, beam: int, quantity: str, EI: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sparse (dof indices, coefficients) of w or M = -EI w'' of ``beam`` (0 rail, 2 slab) at x."""
+    h = mesh.element_length
+    e, xi = mesh.locate(x)
+    idx = np.zeros(8, dtype=np.int64)
+    coef = np.zeros(8)
+    dofs = 4 * e + beam + np.array([0, 1, 4, 5])
+    if quantity == "w":
+        idx[:4], coef[:4] = dofs, fem.shape_functions(xi, h)
+        return idx, coef
+    tol = 1e-9
+    node = e if xi < tol else (e + 1 if xi > 1 - tol else -1)
+    if node > 0 and node < mesh.n_nodes - 1:  # interior node: average of the two elements
+        left = 4 * (node - 1) + beam + np.array([0, 1, 4, 5])
+        right = 4 * node + beam + np.array([0, 1, 4, 5])
+        idx[:4], coef[:4] = left, -0.5 * EI * fem.shape_second_derivative(1.0, h)
+        idx[4:], coef[4:] = right, -0.5 * EI * fem.shape_second_derivative(0.0, h)
+        return idx, coef
+    idx[:4], coef[:4] = dofs, -EI * fem.shape_second_derivative(xi, h)
+    return idx, coef
+
+
+def _operators(mesh: Mesh, props: TrackProperties, points: np.ndarray, quantities) -> tuple[np.ndarray, np.ndarray]:
+    idx = np.zeros((len(points), len(quantities), 8), dtype=np.int64)
+    coef = np.zeros((len(points), len(quantities), 8))
+    EI = {0: props.rail_EI, 2: props.slab_EI}
+    for i, x in enumerate(points):
+        for qn, (beam, q) in enumerate(quantities):
+            idx[i, qn], coef[i, qn] = _point_operator(mesh, x, beam, q, EI[beam])
+    return idx, coef
+
+
+def build_model(config) -> Model:
+    """Resolve ``config`` and build the realisation-independent parts of the model."""
+    cfg = load_config(config)
+    tr, veh, sol = cfg["track"], cfg["vehicle"], cfg["solver"]
+    h = tr["element_length"]
+    n_el = int(round((tr["length"] + 2 * tr["extension"]) / h))
+    mesh = Mesh(-tr["extension"], h, n_el, (0.0, tr["length"]))
+    slab_EI, slab_mass = slab_properties(cfg)
+    k_bed = np.broadcast_to(np.asarray(tr["bed"]["stiffness"], dtype=float), (n_el,)).copy()
+    props = TrackProperties(tr["rail"]["EI"], tr["rail"]["mass"], slab_EI, slab_mass,
+                            np.full(n_el, tr["pad"]["stiffness"]), tr["pad"]["damping"],
+                            k_bed, tr["bed"]["damping"])
+    M, C, _ = assemble(mesh, props)
+    if veh["type"] == "ten_dof":
+        params = vehicle_parameters(cfg)
+        vehicle = TenDofVehicle.build(params, veh["single_rail"])
+        loads = None
+        rel = vehicle.wheel_offsets - vehicle.wheel_offsets[0]
+        radius = params.wheel_radius
+    else:
+        vehicle = None
+        loads = MovingLoads(np.asarray(veh["load"], float), np.asarray(veh["load_offsets"], float))
+        rel = -loads.offsets
+        radius = 0.46
+    span = float(-rel.min())
+    clear = veh["clearance"]
+    start = veh["start"] if veh["start"] is not None else mesh.x_left + clear + span
+    stop = veh["stop"] if veh["stop"] is not None else min(mesh.x_right - clear, mesh.zone[1] + span + clear)
+    if start - span < mesh.x_left or start > mesh.x_right:
+        raise ConfigError("vehicle.start", start, f"all wheels must start on the track [{mesh.x_left}, {mesh.x_right}] m")
+    if stop > mesh.x_right:
+        raise ConfigError("vehicle.stop", stop, f"the leading wheel must stay on the track (≤ {mesh.x_right} m)")
+    if stop <= start:
+        raise ConfigError("vehicle.stop", stop, f"must be beyond vehicle.start = {start:.6g} m")
+    speed, dt = veh["speed"], sol["dt"]
+    n_steps = int(math.ceil((stop - start) / (speed * dt) - 1e-9))
+    CH = cfg["contact"]["coefficient"] or hertz_coefficient(radius, cfg["contact"]["profile"])
+    obs_x = np.asarray(cfg["output"]["observation_points"], dtype=float)
+    quantities = [(0, "w"), (2, "w"), (0, "M"), (2, "M")]
+    obs_idx, obs_coef = _operators(mesh, props, obs_x, quantities)
+    zone_nodes = mesh.zone_nodes()
+    env_idx, env_coef = _operators(mesh, props, mesh.nodes[zone_nodes], [(0, "M"), (2, "M")])
+    coef = newmark_coefficients(dt, sol["beta"], sol["gamma"])
+    return Model(cfg, mesh, props, M, C, vehicle, loads, start + rel, speed, dt, n_steps, coef, CH,
+                 obs_x, obs_idx, obs_coef, zone_nodes, env_idx, env_coef)
+
+
+def _stiffness(model: Model, k_bed: np.ndarray, k_pad: np.ndarray) -> np.ndarray:
+    props = TrackProperties(model.props.rail_EI, model.props.rail_mass, model.props.slab_EI,
+                            model.props.slab_mass, k_pad, 0.0, k_bed, 0.0)
+    return assemble(model.mesh, props)[2]
+
+
+def _factor(band: np.ndarray) -> np.ndarray:
+    """Lower banded Cholesky factor in LAPACK storage (8, n)."""
+    try:
+        return sla.cholesky_banded(band_to_lower(band), lower=True)
+    except np.linalg.LinAlgError:
+        raise SimulationError("track matrix is not positive definite (check stiffness and mass values)") from None
+
+
+def _unit_load(model: Model, x: float) -> tuple[np.ndarray, np.ndarray]:
+    e, xi = model.mesh.locate(x)
+    return 4 * e + np.array([0, 1, 4, 5]), fem.shape_functions(xi, model.mesh.element_length)
+
+
+def static_solution(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta0: np.ndarray,
+                    tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Static equilibrium of one realisation with the wheels at their start positions.
+
+    Returns track displacements u (n_dof,), vehicle displacements z (10,) (empty for moving
+    loads) and wheel forces F (n_wheels,). The vehicle's weight and the Hertz springs are in
+    equilibrium with the track: K u = Σ N_j F_j, K_v z = g − E F, F_j = C_H δ_j^{3/2}.
+    """
+    cb = _factor(_stiffness(model, k_bed, k_pad))
+    nw, n = model.n_wheels, model.mesh.n_dof
+    cols = np.zeros((nw, n))
+    Nmat = []
+    for j, x in enumerate(model.x0):
+        dofs, N = _unit_load(model, x)
+        rhs = np.zeros(n)
+        rhs[dofs] = N
+        cols[j] = sla.cho_solve_banded((cb, True), rhs)
+        Nmat.append((dofs, N))
+    A = np.array([[cols[j][Nmat[i][0]] @ Nmat[i][1] for j in range(nw)] for i in range(nw)])
+    if model.vehicle is None:
+        F = model.static_wheel_loads.copy()
+        return F @ cols, np.zeros(0), F
+    veh, CH = model.vehicle, model.CH
+    E = np.zeros((10, nw))
+    E[veh.wheel_dofs, np.arange(nw)] = 1.0
+    F = np.full(nw, veh.static_wheel_load)
+    zw = A @ F + eta0 + (F / CH) ** (2 / 3)
+    up = np.arange(6)
+    z = np.zeros(10)
+    z[veh.wheel_dofs] = zw
+    z[up] = np.linalg.solve(veh.K[np.ix_(up, up)], veh.gravity[up] - veh.K[np.ix_(up, veh.wheel_dofs)] @ zw)
+    for _ in range(100):
+        delta = z[veh.wheel_dofs] - A @ F - eta0
+        d = np.maximum(delta, 0.0)
+        f, df = CH * d**1.5, 1.5 * CH * np.sqrt(d)
+        R = np.concatenate([veh.K @ z + E @ F - veh.gravity, F - f])
+        J = np.block([[veh.K, E], [-df[:, None] * E.T, np.eye(nw) + df[:, None] * A]])
+        step = np.linalg.solve(J, -R)
+        z += step[:10]
+        F += step[10:]
+        if np.max(np.abs(step[10:])) <= tol and np.max(np.abs(R[:10])) <= 1e-6 * veh.static_wheel_load:
+            break
+    else:
+        raise SimulationError("static equilibrium of the vehicle on the track did not converge")
+    return F @ cols, z, F
+
+
+@dataclass
+class BatchResult:
+    """Raw arrays of S realisations advanced together (realisation index last)."""
+
+    model: Model
+    times: np.ndarray
+    rec_obs: np.ndarray  # (n_rec, 4, n_obs, S): rail w, slab w, rail M, slab M
+    rec_F: np.ndarray  # (n_rec, nw, S)
+    rec_z: np.ndarray  # (n_rec, 10, S)
+    rec_zdd: np.ndarray
+    rec_delta: np.ndarray
+    env_max: np.ndarray  # (6, n_zone, S)
+    env_min: np.ndarray
+    summ: np.ndarray  # (N_SUMMARY, S)
+    loss_steps: np.ndarray  # (nw, S)
+    status: np.ndarray
+    fail_step: np.ndarray
+    fail_wheel: np.ndarray
+    n_iter_max: np.ndarray
+    static_F: np.ndarray  # (nw, S)
+    k_bed: np.ndarray | None = None
+
+    def error_message(self, s: int) -> str:
+        if self.status[s] == kernel.OK:
+            return ""
+        step = int(self.fail_step[s])
+        t = step * self.model.dt
+        j = int(self.fail_wheel[s])
+        x = self.model.x0[j] + self.model.speed * t
+        what = "diverged" if self.status[s] == kernel.DIVERGED else "contact iteration did not converge"
+        return f"run {what} at time step {step} (t = {t:.6g} s), wheel {j + 1} at x = {x:.4g} m"
+
+
+def _column_window(model: Model, cb: np.ndarray) -> int:
+    """Number of DOFs around a wheel outside which columns of K̂⁻¹ are below 1e-17 of their peak."""
+    n = model.mesh.n_dof
+    node = model.mesh.n_nodes // 2
+    width = 0
+    for d in (0, 1):
+        rhs = np.zeros(n)
+        rhs[4 * node + d] = 1.0
+        g = np.abs(sla.cho_solve_banded((cb, True), rhs))
+        big = np.nonzero(g > 1e-17 * g.max())[0]
+        width = max(width, big.max() - 4 * node, 4 * node - big.min())
+    return int(min(n, 2 * (1.5 * width) + 16))
+
+
+def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
+              eta: tuple[np.ndarray, float, float] | None = None, record: bool = True) -> BatchResult:
+    """Run S realisations (each from its static equilibrium) and collect raw arrays.
+
+    Parameters
+    ----------
+    model : Model
+    k_bed : ndarray (S, n_el)
+        Track-bed modulus per element (N/m²).
+    k_pad : ndarray (S, n_el), optional
+        Rail-pad modulus per element (N/m²); default the configured constant.
+    eta : (grid (n_grid,) or (n_grid, S), x0, dx), optional
+        Rail irregularity (m, positive = dip) on a uniform grid starting at x0 (m).
+    record : bool
+        Keep time histories (every ``output.record_every`` steps).
+    """
+    k_bed = np.atleast_2d(np.asarray(k_bed, dtype=float))
+    S, n_el = k_bed.shape
+    k_pad = np.broadcast_to(model.props.k_pad if k_pad is None else np.asarray(k_pad, float), (S, n_el))
+    mesh, cfg = model.mesh, model.cfg
+    n, nw = mesh.n_dof, model.n_wheels
+    if eta is None:
+        grid, ex0, edx = np.zeros((2, S)), mesh.x_left, mesh.x_right - mesh.x_left
+    else:
+        grid, ex0, edx = eta
+        grid = np.asarray(grid, float)
+        grid = np.broadcast_to(grid.reshape(len(grid), -1), (len(grid), S))
+    a0, a1 = model.coef[0], model.coef[1]
+    nv = 10 if model.vehicle is not None else 0
+    P = model.static_wheel_loads
+    tol = cfg["contact"]["tolerance"] * float(P.max())
+    if model.vehicle is not None:
+        veh = model.vehicle
+        Hv = np.linalg.inv(veh.K + a1 * veh.C + a0 * veh.M)
+        Mv, Cv, gv, wdof = veh.M, veh.C, veh.gravity, veh.wheel_dofs.astype(np.int64)
+    else:
+        Hv = Mv = Cv = np.zeros((0, 0))
+        gv, wdof = np.zeros(0), np.zeros(0, np.int64)
+    linear = cfg["contact"]["model"] == "linear"
+    rec_every = cfg["output"]["record_every"] if record else 0
+    n_rec = model.n_steps // rec_every + 1 if record else 1
+    n_obs, nz = model.obs_x.size, model.zone_nodes.size
+    out = BatchResult(
+        model, model.dt * max(rec_every, 1) * np.arange(n_rec),
+        np.zeros((n_rec, 4, n_obs, S)), np.zeros((n_rec, nw, S)), np.zeros((n_rec, nv, S)),
+        np.zeros((n_rec, nv, S)), np.zeros((n_rec, nw, S)),
+        np.full((kernel.N_ENV, nz, S), -np.inf), np.full((kernel.N_ENV, nz, S), np.inf),
+        np.zeros((kernel.N_SUMMARY, S)), np.zeros((nw, S), np.int64), np.zeros(S, np.int64),
+        np.zeros(S, np.int64), np.zeros(S, np.int64), np.zeros(S, np.int64), np.zeros((nw, S)))
+    out.summ[kernel.S_FMAX], out.summ[kernel.S_FMIN] = -np.inf, np.inf
+    out.k_bed = k_bed
+    kpad_node = _nodal(k_pad)[model.zone_nodes]
+    kbed_node = _nodal(k_bed)[model.zone_nodes]
+    xg = ex0 + edx * np.arange(len(grid))
+    window = 0
+    for s in range(S):
+        eta_s = np.ascontiguousarray(grid[:, s])
+        eta0 = np.interp(model.x0, xg, eta_s)
+        u, z, F = static_solution(model, k_bed[s], k_pad[s], eta0, tol)
+        cb = _factor(_stiffness(model, k_bed[s], k_pad[s]) + a1 * model.C + a0 * model.M)
+        Lf = np.zeros((n, HALF_BAND + 1))
+        for k in range(1, HALF_BAND + 1):
+            Lf[k:, k] = cb[k, : n - k]
+        if model.vehicle is not None and window == 0:
+            window = _column_window(model, cb)
+        out.static_F[:, s] = F
+        P0 = F.copy()
+        d0 = (P0 / model.CH) ** (2 / 3)
+        klin = 1.5 * model.CH ** (2 / 3) * P0 ** (1 / 3)
+        for o in range(n_obs):
+            for qn in range(4):
+                out.rec_obs[0, qn, o, s] = model.obs_coef[o, qn] @ u[model.obs_idx[o, qn]]
+        out.rec_F[0, :, s], out.rec_z[0, :, s] = F, z
+        v, a, zd, zdd = np.zeros(n), np.zeros(n), np.zeros(nv), np.zeros(nv)
+        rec = [np.ascontiguousarray(x[..., s]) for x in (out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta)]
+        env_max = np.ascontiguousarray(out.env_max[..., s])
+        env_min = np.ascontiguousarray(out.env_min[..., s])
+        summ = np.ascontiguousarray(out.summ[:, s])
+        loss = np.zeros(nw, np.int64)
+        out_int = np.zeros(4, np.int64)
+        kernel.run_kernel(
+            model.n_steps, model.dt, model.coef, cfg["solver"]["gamma"],
+            Lf.ravel(), 1.0 / cb[0], model.props.rail_mass, model.props.slab_mass,
+            model.props.c_pad, model.props.c_bed, mesh.x_left, mesh.element_length, mesh.n_elements,
+            model.x0, model.speed, P.astype(float), model.vehicle is not None,
+            Mv, Cv, Hv, gv, wdof,
+            model.CH, linear, P0, d0, klin, tol, cfg["contact"]["max_iterations"],
+            eta_s, float(ex0), float(edx),
+            u, v, a, z, zd, zdd, F, window,
+            rec_every, model.obs_idx, model.obs_coef, *rec,
+            model.zone_nodes.astype(np.int64), model.env_idx, model.env_coef,
+            np.ascontiguousarray(kpad_node[:, s]), np.ascontiguousarray(kbed_node[:, s]), env_max, env_min,
+            mesh.zone[0], mesh.zone[1], cfg["solver"]["max_displacement"],
+            summ, loss, out_int,
+        )
+        for full, part in zip((out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta), rec):
+            full[..., s] = part
+        out.env_max[..., s], out.env_min[..., s], out.summ[:, s] = env_max, env_min, summ
+        out.loss_steps[:, s] = loss
+        out.status[s], out.fail_step[s], out.fail_wheel[s], out.n_iter_max[s] = out_int
+    return out
+
+
+def _nodal(k: np.ndarray) -> np.ndarray:
+    """Per-element values (S, n_el) → per-node averages (n_nodes, S)."""
+    S, n_el = k.shape
+    out = np.zeros((n_el + 1, S))
+    out[:-1] += 0.5 * k.T
+    out[1:] += 0.5 * k.T
+    out[0] *= 2.0
+    out[-1] *= 2.0
+    return out
