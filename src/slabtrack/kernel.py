@@ -168,6 +168,17 @@ def _rail_at(u, e, N):
 
 
 @njit(cache=True)
+def _node_moment(u, b, node, last, h, EI):
+    """M = -EI w'' at a node (DOF b = its w): mean of the two adjacent elements' end values,
+    or the one element's value at a mesh end."""
+    if node == 0:
+        return -EI * (-6.0 * u[b] - 4.0 * h * u[b + 1] + 6.0 * u[b + 4] - 2.0 * h * u[b + 5]) / (h * h)
+    if node == last:
+        return -EI * (6.0 * u[b - 4] + 2.0 * h * u[b - 3] - 6.0 * u[b] + 4.0 * h * u[b + 1]) / (h * h)
+    return -EI * (6.0 * (u[b - 4] - 2.0 * u[b] + u[b + 4]) + 2.0 * h * (u[b - 3] - u[b + 5])) / (2.0 * h * h)
+
+
+@njit(cache=True)
 def run_kernel(
     n_steps, dt, coef, gamma,
     Lf, dinv, m1, m2, c1, c2, x_left, h, n_el,
@@ -178,7 +189,7 @@ def run_kernel(
     u, v, a, z, zd, zdd, F,
     window,
     rec_every, obs_idx, obs_coef, rec_obs, rec_F, rec_z, rec_zdd, rec_delta,
-    zone_nodes, env_idx, env_coef, kpad_node, kbed_node, env_max, env_min,
+    zone_nodes, EIr, EIs, kpad_node, kbed_node, env_max, env_min,
     zone_lo, zone_hi, max_disp,
     summ, loss_steps, out_int,
 ):
@@ -215,7 +226,7 @@ def run_kernel(
     a0, a2, a3 = coef[0], coef[2], coef[3]
     a1, a4, a5 = coef[1], coef[4], coef[5]
     nz = zone_nodes.shape[0]
-    n_env_terms = env_idx.shape[2]
+    nn_last = n // 4 - 1
 
     for step in range(1, n_steps + 1):
         t = step * dt
@@ -381,27 +392,37 @@ def run_kernel(
         # envelopes over the measured zone
         for kz in range(nz):
             node = zone_nodes[kz]
-            wr_ = u[4 * node]
-            ws_ = u[4 * node + 2]
-            mr = 0.0
-            ms = 0.0
-            for k in range(n_env_terms):
-                mr += env_coef[kz, 0, k] * u[env_idx[kz, 0, k]]
-                ms += env_coef[kz, 1, k] * u[env_idx[kz, 1, k]]
-            padf = kpad_node[kz] * (wr_ - ws_) + c1 * (v[4 * node] - v[4 * node + 2])
-            bedf = kbed_node[kz] * ws_ + c2 * v[4 * node + 2]
-            env_max[0, kz] = max(env_max[0, kz], wr_)
-            env_min[0, kz] = min(env_min[0, kz], wr_)
-            env_max[1, kz] = max(env_max[1, kz], ws_)
-            env_min[1, kz] = min(env_min[1, kz], ws_)
-            env_max[2, kz] = max(env_max[2, kz], mr)
-            env_min[2, kz] = min(env_min[2, kz], mr)
-            env_max[3, kz] = max(env_max[3, kz], ms)
-            env_min[3, kz] = min(env_min[3, kz], ms)
-            env_max[4, kz] = max(env_max[4, kz], padf)
-            env_min[4, kz] = min(env_min[4, kz], padf)
-            env_max[5, kz] = max(env_max[5, kz], bedf)
-            env_min[5, kz] = min(env_min[5, kz], bedf)
+            b = 4 * node
+            wr_ = u[b]
+            ws_ = u[b + 2]
+            mr = _node_moment(u, b, node, nn_last, h, EIr)
+            ms = _node_moment(u, b + 2, node, nn_last, h, EIs)
+            padf = kpad_node[kz] * (wr_ - ws_) + c1 * (v[b] - v[b + 2])
+            bedf = kbed_node[kz] * ws_ + c2 * v[b + 2]
+            if wr_ > env_max[0, kz]:
+                env_max[0, kz] = wr_
+            if wr_ < env_min[0, kz]:
+                env_min[0, kz] = wr_
+            if ws_ > env_max[1, kz]:
+                env_max[1, kz] = ws_
+            if ws_ < env_min[1, kz]:
+                env_min[1, kz] = ws_
+            if mr > env_max[2, kz]:
+                env_max[2, kz] = mr
+            if mr < env_min[2, kz]:
+                env_min[2, kz] = mr
+            if ms > env_max[3, kz]:
+                env_max[3, kz] = ms
+            if ms < env_min[3, kz]:
+                env_min[3, kz] = ms
+            if padf > env_max[4, kz]:
+                env_max[4, kz] = padf
+            if padf < env_min[4, kz]:
+                env_min[4, kz] = padf
+            if bedf > env_max[5, kz]:
+                env_max[5, kz] = bedf
+            if bedf < env_min[5, kz]:
+                env_min[5, kz] = bedf
         if record:
             for o in range(obs_idx.shape[0]):
                 for qn in range(obs_idx.shape[1]):
