@@ -81,7 +81,7 @@ SCHEMA: dict[str, Any] = {
         "type": Field(None, "ten_dof", _choice("ten_dof", "moving_load"), "vehicle model"),
         "preset": Field(None, "ice3", _choice(*VEHICLE_PRESETS), "10-DOF vehicle parameter set"),
         "speed": Field("m/s", 80 / 3.6, "pos", "constant running speed"),
-        "load": Field("N", 80e3, "list_pos", "moving loads (moving_load type): one number or a list"),
+        "load": Field("N", [80e3], "list_pos", "moving loads (moving_load type): one number or a list"),
         "load_offsets": Field("m", [0.0], "numlist", "distance of each moving load behind the first (moving_load type)"),
         "single_rail": Field(None, True, "bool", "halve masses and inertias for the one-rail track model"),
         "start": Field("m", None, "num", "x of the leading wheel at t = 0 (default: whole vehicle on the track, rear wheel `clearance` from the left end)"),
@@ -266,7 +266,36 @@ def load_config(source: str | Path | dict | None = None) -> dict:
             raise ConfigError("config", str(path), f"not valid TOML ({exc})") from None
     cfg = _resolve(raw, SCHEMA, "")
     _check_consistency(cfg)
+    if "random" in raw:
+        cfg["random"] = resolve_random(raw["random"], cfg)
+    if "irregularity" in raw:
+        from .irregularity import IrregularitySpec
+
+        if not isinstance(raw["irregularity"], dict):
+            raise ConfigError("irregularity", raw["irregularity"], "must be a table")
+        IrregularitySpec.from_dict(raw["irregularity"], element_length=cfg["track"]["element_length"])
     return cfg
+
+
+def resolve_random(section: Any, cfg: dict) -> dict:
+    """Validate ``[random]`` (bed stiffness k2) and its optional ``[random.pad]`` (k1) table.
+
+    Returns the resolved table: the bed spec's fields (SI) plus ``pad`` (the pad spec's fields)
+    when present. The pad defaults to a fixed mean equal to ``track.pad.stiffness``.
+    """
+    from .bed import StiffnessSpec
+
+    if not isinstance(section, dict):
+        raise ConfigError("random", section, "must be a table")
+    bed_part = {k: v for k, v in section.items() if k != "pad"}
+    out = StiffnessSpec.from_dict(bed_part, key="random").to_dict()
+    if "pad" in section:
+        pad_defaults = {"mean": cfg["track"]["pad"]["stiffness"], "parameterisation": "fixed_mean"}
+        pad = section["pad"]
+        if isinstance(pad, dict) and "sd" in pad and "mean" not in pad:
+            pad_defaults["parameterisation"] = pad.get("parameterisation", "fixed_mean")
+        out["pad"] = StiffnessSpec.from_dict(pad, key="random.pad", defaults=pad_defaults).to_dict()
+    return out
 
 
 def vehicle_parameters(cfg: dict) -> VehicleParameters:

@@ -188,7 +188,7 @@ def run_kernel(
     eta, eta_x0, eta_dx,
     u, v, a, z, zd, zdd, F,
     window,
-    rec_every, obs_idx, obs_coef, rec_obs, rec_F, rec_z, rec_zdd, rec_delta,
+    rec_every, obs_idx, obs_coef, obs_max, rec_obs, rec_F, rec_z, rec_zdd, rec_delta,
     zone_nodes, EIr, EIs, kpad_node, kbed_node, env_max, env_min,
     zone_lo, zone_hi, max_disp,
     summ, loss_steps, out_int,
@@ -423,13 +423,16 @@ def run_kernel(
                 env_max[5, kz] = bedf
             if bedf < env_min[5, kz]:
                 env_min[5, kz] = bedf
-        if record:
-            for o in range(obs_idx.shape[0]):
-                for qn in range(obs_idx.shape[1]):
-                    acc = 0.0
-                    for k in range(obs_idx.shape[2]):
-                        acc += obs_coef[o, qn, k] * u[obs_idx[o, qn, k]]
+        for o in range(obs_idx.shape[0]):
+            for qn in range(obs_idx.shape[1]):
+                acc = 0.0
+                for k in range(obs_idx.shape[2]):
+                    acc += obs_coef[o, qn, k] * u[obs_idx[o, qn, k]]
+                if acc > obs_max[qn, o]:
+                    obs_max[qn, o] = acc
+                if record:
                     rec_obs[irec, qn, o] = acc
+        if record:
             for j in range(nw):
                 rec_F[irec, j] = F[j]
             for i in range(nv):

@@ -19,7 +19,7 @@ import numpy as np
 
 from .stats import fit_distributions, running_convergence
 
-__all__ = ["plot_histogram", "plot_convergence", "plot_all"]
+__all__ = ["plot_histogram", "plot_convergence", "plot_all", "plot_run"]
 
 
 def _new_figure(figsize=(6.4, 4.4), nrows=1, sharex=False):
@@ -241,3 +241,27 @@ def plot_all(ds, outdir, variables: Iterable[str] | None = None, dim: str = "sam
         plot_convergence(vals, name=label, units=units, path=p_conv)
         written += [p_hist, p_conv]
     return written
+
+
+def plot_run(ds, path=None):
+    """Rail and slab deflection and contact forces of one run (a ``simulate`` Dataset).
+
+    Top: deflection at the first observation point against time (mm, downward positive);
+    bottom: wheel–rail contact forces (kN).
+    """
+    fig, (ax1, ax2) = _new_figure(figsize=(7.0, 6.0), nrows=2, sharex=True)
+    t = ds["time"].values
+    x0 = float(ds["x_obs"].values[0])
+    ax1.plot(t, ds["rail_displacement"].values[:, 0] * 1e3, label="rail")
+    ax1.plot(t, ds["slab_displacement"].values[:, 0] * 1e3, label="slab")
+    ax1.set_ylabel("deflection [mm]")
+    ax1.set_title(f"deflection at x = {x0:g} m (downward positive)")
+    ax1.invert_yaxis()
+    ax1.legend()
+    for w in ds["wheel"].values:
+        ax2.plot(t, ds["contact_force"].sel(wheel=w).values / 1e3, label=f"wheel {int(w)}")
+    ax2.set_xlabel("time [s]")
+    ax2.set_ylabel("contact force [kN]")
+    ax2.legend(ncol=4, fontsize="small")
+    _save(fig, path)
+    return fig

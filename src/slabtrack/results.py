@@ -56,7 +56,6 @@ def summaries(batch) -> dict[str, np.ndarray]:
     var_f = np.maximum(sm[kernel.S_FSQ] / cnt - mean_f**2, 0.0)
     acc_cnt = np.maximum(sm[kernel.S_ACC_COUNT], 1.0)
     static = batch.static_F.mean(axis=0)
-    obs = batch.rec_obs
     out = {
         "max_rail_displacement": em[kernel.E_RAIL_W].max(axis=0),
         "max_slab_displacement": em[kernel.E_SLAB_W].max(axis=0),
@@ -76,9 +75,8 @@ def summaries(batch) -> dict[str, np.ndarray]:
         "max_pad_force": em[kernel.E_PAD_F].max(axis=0),
         "max_bed_force": em[kernel.E_BED_F].max(axis=0),
     }
-    if obs.shape[0] > 1:
-        for name, qn in (("rail_displacement", 0), ("slab_displacement", 1), ("rail_moment", 2), ("slab_moment", 3)):
-            out[f"obs_{name}"] = obs[:, qn, 0, :].max(axis=0)
+    for name, qn in (("rail_displacement", 0), ("slab_displacement", 1), ("rail_moment", 2), ("slab_moment", 3)):
+        out[f"obs_{name}"] = batch.obs_max[qn, 0, :]
     if batch.model.vehicle is None:
         for k in ("max_car_body_acceleration", "rms_car_body_acceleration"):
             out[k] = np.full_like(out[k], np.nan)

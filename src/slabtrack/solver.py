@@ -18,7 +18,7 @@ from . import fem, kernel
 from .config import load_config, slab_properties, vehicle_parameters
 from .contact import hertz_coefficient
 from .errors import ConfigError, SimulationError
-from .track import HALF_BAND, Mesh, TrackProperties, assemble, band_to_lower
+from .track import HALF_BAND, Mesh, TrackProperties, assemble, band_matvec, band_to_lower
 from .vehicle import MovingLoads, TenDofVehicle
 
 __all__ = ["Model", "BatchResult", "build_model", "run_batch", "static_solution"]
@@ -234,6 +234,7 @@ class BatchResult:
     n_iter_max: np.ndarray
     static_F: np.ndarray  # (nw, S)
     k_bed: np.ndarray | None = None
+    obs_max: np.ndarray | None = None  # (4, n_obs, S): max over time at the observation points
 
     def error_message(self, s: int) -> str:
         if self.status[s] == kernel.OK:
@@ -311,10 +312,12 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
         np.zeros(S, np.int64), np.zeros(S, np.int64), np.zeros(S, np.int64), np.zeros((nw, S)))
     out.summ[kernel.S_FMAX], out.summ[kernel.S_FMIN] = -np.inf, np.inf
     out.k_bed = k_bed
+    out.obs_max = np.zeros((4, n_obs, S))
     kpad_node = _nodal(k_pad)[model.zone_nodes]
     kbed_node = _nodal(k_bed)[model.zone_nodes]
     xg = ex0 + edx * np.arange(len(grid))
     window = 0
+    mass_factor = _factor(model.M)
     for s in range(S):
         eta_s = np.ascontiguousarray(grid[:, s])
         eta0 = np.interp(model.x0, xg, eta_s)
@@ -333,13 +336,18 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
             for qn in range(4):
                 out.rec_obs[0, qn, o, s] = model.obs_coef[o, qn] @ u[model.obs_idx[o, qn]]
         out.rec_F[0, :, s], out.rec_z[0, :, s] = F, z
-        v, a, zd, zdd = np.zeros(n), np.zeros(n), np.zeros(nv), np.zeros(nv)
+        v, a = convected_start(model, u, mass_factor)
+        zd, zdd = np.zeros(nv), np.zeros(nv)
         rec = [np.ascontiguousarray(x[..., s]) for x in (out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta)]
         env_max = np.ascontiguousarray(out.env_max[..., s])
         env_min = np.ascontiguousarray(out.env_min[..., s])
         summ = np.ascontiguousarray(out.summ[:, s])
         loss = np.zeros(nw, np.int64)
         out_int = np.zeros(4, np.int64)
+        obs_max = np.full((4, n_obs), -np.inf)
+        for o in range(n_obs):
+            for qn in range(4):
+                obs_max[qn, o] = model.obs_coef[o, qn] @ u[model.obs_idx[o, qn]]
         kernel.run_kernel(
             model.n_steps, model.dt, model.coef, cfg["solver"]["gamma"],
             Lf.ravel(), 1.0 / cb[0], model.props.rail_mass, model.props.slab_mass,
@@ -349,7 +357,7 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
             model.CH, linear, P0, d0, klin, tol, cfg["contact"]["max_iterations"],
             eta_s, float(ex0), float(edx),
             u, v, a, z, zd, zdd, F, window,
-            rec_every, model.obs_idx, model.obs_coef, *rec,
+            rec_every, model.obs_idx, model.obs_coef, obs_max, *rec,
             model.zone_nodes.astype(np.int64), model.props.rail_EI, model.props.slab_EI,
             np.ascontiguousarray(kpad_node[:, s]), np.ascontiguousarray(kbed_node[:, s]), env_max, env_min,
             mesh.zone[0], mesh.zone[1], cfg["solver"]["max_displacement"],
@@ -359,8 +367,38 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
             full[..., s] = part
         out.env_max[..., s], out.env_min[..., s], out.summ[:, s] = env_max, env_min, summ
         out.loss_steps[:, s] = loss
+        out.obs_max[..., s] = obs_max
         out.status[s], out.fail_step[s], out.fail_wheel[s], out.n_iter_max[s] = out_int
     return out
+
+
+def convected_start(model: Model, u: np.ndarray, mass_factor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Initial track velocity and acceleration of a quasi-static moving start.
+
+    The static deflection bowl is taken to move with the vehicle, u(x − v t), so
+    ``u̇ = −v ∂u/∂x``: for the w DOFs ``−v θ``, for the θ DOFs ``−v w''`` (nodal curvature, mean
+    of the adjacent elements). The acceleration follows from the equations of motion at t = 0,
+    ``M a = F − K u − C u̇ = −C u̇`` (K u = F in the static state), so Newmark starts consistent.
+    Without this the sudden start excites a wheel–rail transient of about ±1.5 % of the wheel load.
+    """
+    h, speed = model.mesh.element_length, model.speed
+    n = u.size
+    w = u.reshape(-1, 4)
+    curv = np.zeros((w.shape[0], 2))
+    for beam in (0, 1):
+        wb, tb = w[:, 2 * beam], w[:, 2 * beam + 1]
+        left = (6 * wb[:-1] + 2 * h * tb[:-1] - 6 * wb[1:] + 4 * h * tb[1:]) / h**2  # element end (ξ=1)
+        right = (-6 * wb[:-1] - 4 * h * tb[:-1] + 6 * wb[1:] - 2 * h * tb[1:]) / h**2  # element start (ξ=0)
+        c = np.zeros(w.shape[0])
+        c[1:-1] = 0.5 * (left[:-1] + right[1:])
+        c[0], c[-1] = right[0], left[-1]
+        curv[:, beam] = c
+    v = np.zeros((w.shape[0], 4))
+    v[:, 0], v[:, 1] = -speed * w[:, 1], -speed * curv[:, 0]
+    v[:, 2], v[:, 3] = -speed * w[:, 3], -speed * curv[:, 1]
+    v = v.ravel()
+    a = sla.cho_solve_banded((mass_factor, True), -band_matvec(model.C, v))
+    return v, a
 
 
 def _nodal(k: np.ndarray) -> np.ndarray:

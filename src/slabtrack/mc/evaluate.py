@@ -1,0 +1,128 @@
+"""The physics side of a Monte Carlo run: evaluate a chunk of samples of one configuration.
+
+``evaluate`` is the picklable function the runner sends to workers. For every sample index it
+draws the random inputs from their own streams (bed stiffness k2, optional pad stiffness k1,
+optional rail irregularity), runs one passage from the static equilibrium, and returns the
+per-sample summaries of :func:`slabtrack.results.summaries`. A sample that fails (diverges,
+contact iteration fails) is recorded with its error message; the others go on.
+
+Models and samplers are cached per process, keyed by the configuration, so a worker builds
+them once per run (the field factorisation of a correlated bed can take a second).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..bed import StiffnessSampler, StiffnessSpec
+from ..config import config_to_json, load_config
+from ..results import SUMMARY_UNITS, summaries, to_dataset
+from ..seeding import sample_rng, sample_seed
+from ..solver import build_model, run_batch
+from .. import kernel
+from .types import ChunkResult
+
+__all__ = ["evaluate", "Realisation", "prepare"]
+
+_CACHE: dict = {}
+
+
+class Realisation:
+    """Builds the random inputs of sample ``index`` of a run (model, samplers, irregularity)."""
+
+    def __init__(self, config: dict, n_samples: int, root_seed: int):
+        cfg = load_config(config)
+        self.cfg = cfg
+        self.model = build_model(cfg)
+        self.root_seed = int(root_seed)
+        edges = self.model.mesh.edges
+        rnd = cfg.get("random")
+        self.bed = self.pad = None
+        if rnd is not None:
+            bed = {k: v for k, v in rnd.items() if k != "pad"}
+            self.bed = StiffnessSampler(StiffnessSpec.from_dict(bed, "random"), edges, n_samples, root_seed, "bed")
+            if rnd.get("pad") is not None:
+                self.pad = StiffnessSampler(StiffnessSpec.from_dict(rnd["pad"], "random.pad"), edges,
+                                            n_samples, root_seed, "pad")
+        self.irregularity = None
+        if "irregularity" in cfg:
+            from ..irregularity import IrregularitySpec
+
+            self.irregularity = IrregularitySpec.from_dict(cfg["irregularity"], element_length=None)
+
+    def inputs(self, index: int):
+        """(k_bed (n_el,), k_pad (n_el,) or None, eta (grid, x0, dx) or None) of one sample."""
+        k_bed = self.bed.sample(index) if self.bed is not None else self.model.props.k_bed
+        k_pad = self.pad.sample(index) if self.pad is not None else None
+        eta = None
+        if self.irregularity is not None:
+            from ..irregularity import build_profile
+
+            mesh = self.model.mesh
+            dx = irregularity_spacing(self.irregularity, mesh.element_length)
+            prof = build_profile(self.irregularity, mesh.x_left, mesh.x_right, dx,
+                                 sample_rng(self.root_seed, index, "irregularity"))
+            eta = (prof.eta, float(prof.x[0]), float(prof.x[1] - prof.x[0]))
+        return k_bed, k_pad, eta
+
+
+def irregularity_spacing(spec, element_length: float) -> float:
+    """Grid spacing of the irregularity profile: ≤ h/4, ≤ λ_min/20 and ≤ defect length/20."""
+    dx = element_length / 4.0
+    if spec.psd is not None:
+        dx = min(dx, spec.wavelength_min / 20.0)
+    for d in spec.defects:
+        dx = min(dx, d.length / 20.0)
+    return dx
+
+
+def prepare(config: dict, n_samples: int, root_seed: int) -> Realisation:
+    """Cached :class:`Realisation` for (config, n_samples, root_seed) in this process."""
+    key = (config_to_json(config), int(n_samples), int(root_seed))
+    if key not in _CACHE:
+        _CACHE.clear()
+        _CACHE[key] = Realisation(config, n_samples, root_seed)
+    return _CACHE[key]
+
+
+def evaluate(config: dict, indices, root_seed: int, n_samples: int, history_indices=frozenset()) -> ChunkResult:
+    """Evaluate the samples ``indices`` of a run; see :mod:`slabtrack.mc.runner` for the contract."""
+    real = prepare(config, n_samples, root_seed)
+    indices = np.asarray(indices, dtype=np.int64)
+    n = indices.size
+    n_el = real.model.mesh.n_elements
+    summ = {k: np.full(n, np.nan) for k in SUMMARY_UNITS}
+    k_bed_all = np.zeros((n, n_el))
+    k_pad_all = np.zeros((n, n_el)) if real.pad is not None else None
+    seeds = np.zeros(n, dtype=np.uint64)
+    errors, histories = [], {}
+    for row, i in enumerate(indices):
+        seeds[row] = sample_seed(root_seed, int(i), "bed").generate_state(1, np.uint64)[0]
+        try:
+            k_bed, k_pad, eta = real.inputs(int(i))
+            k_bed_all[row] = k_bed
+            if k_pad_all is not None:
+                k_pad_all[row] = k_pad
+            keep = int(i) in history_indices
+            batch = run_batch(real.model, k_bed[None, :], None if k_pad is None else k_pad[None, :],
+                              eta, record=keep)
+            for k, v in summaries(batch).items():
+                summ[k][row] = v[0]
+            if batch.status[0] != kernel.OK:
+                errors.append(batch.error_message(0))
+                continue
+            if keep:
+                histories[int(i)] = to_dataset(batch, 0)
+            errors.append("")
+        except Exception as exc:  # a failing sample is recorded, the run goes on
+            errors.append(f"{type(exc).__name__}: {' '.join(str(exc).split())}")
+    inputs = {"bed_stiffness": k_bed_all, "bed_stiffness_mean": k_bed_all.mean(axis=1),
+              "bed_stiffness_cov": k_bed_all.std(axis=1) / k_bed_all.mean(axis=1), "seed": seeds}
+    units = dict(SUMMARY_UNITS, bed_stiffness="N/m^2", bed_stiffness_mean="N/m^2", bed_stiffness_cov="1", seed="1")
+    dims = {"bed_stiffness": ("element",)}
+    if k_pad_all is not None:
+        inputs["pad_stiffness"] = k_pad_all
+        units["pad_stiffness"] = "N/m^2"
+        dims["pad_stiffness"] = ("element",)
+    return ChunkResult(indices=indices, summaries=summ, inputs=inputs, errors=errors,
+                       histories=histories, units=units, dims=dims)
