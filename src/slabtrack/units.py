@@ -22,6 +22,13 @@ def _registry():
     return pint.UnitRegistry()
 
 
+def _plain_float(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
 def to_si(key: str, value: object, unit: str) -> float:
     """Convert ``value`` to a float in ``unit`` (an SI unit string understood by pint).
 
@@ -42,6 +49,8 @@ def to_si(key: str, value: object, unit: str) -> float:
         raise ConfigError(key, value, f"must be a number in {unit or '1'}")
     if isinstance(value, (int, float)):
         out = float(value)
+    elif isinstance(value, str) and _plain_float(value) is not None:
+        out = _plain_float(value)
     elif isinstance(value, str):
         ureg = _registry()
         try:
