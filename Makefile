@@ -19,7 +19,9 @@ $(VENV)/.installed: $(BIN)/activate pyproject.toml
 install: $(VENV)/.installed
 
 run: install
-	$(BIN)/slabtrack run-paper -o $(OUT)
+	mkdir -p $(OUT)
+	$(BIN)/slabtrack config --preset paper > $(OUT)/paper.toml
+	$(BIN)/slabtrack run $(OUT)/paper.toml -o $(OUT)/paper.nc --plot $(OUT)/paper_deflection.png
 
 test: install
 	$(BIN)/python -m pytest -q
