@@ -149,3 +149,15 @@ def test_real_process_exit_status_2_and_no_traceback(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "solver.dt = -1" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_docs_config_reference_is_up_to_date_and_lists_every_key():
+    from pathlib import Path
+
+    from slabtrack.config import SCHEMA, flatten
+    from slabtrack.docgen import config_reference
+
+    text = (Path(__file__).parent.parent / "docs" / "config.md").read_text()
+    assert text == config_reference(), "regenerate with: python -m slabtrack.docgen > docs/config.md"
+    for key in flatten(SCHEMA):
+        assert f"`{key}`" in text, key

@@ -1,0 +1,115 @@
+"""Generate docs/config.md from the schema, so the config reference cannot drift from the code.
+
+    python -m slabtrack.docgen > docs/config.md
+"""
+
+from __future__ import annotations
+
+from .config import SCHEMA, Field
+
+
+def _fmt_default(value) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return f"`{value!r}`" if isinstance(value, str) else str(value)
+
+
+_CHECKS = {
+    "pos": "> 0", "nonneg": "≥ 0", "posint": "integer > 0", "bool": "true/false",
+    "list_pos": "number or list, each > 0", "numlist": "number or list", "num": "number",
+    "pos_or_array": "> 0; a number or one value per element (Python API)",
+}
+
+
+def _rows(schema: dict, prefix: str):
+    for key, spec in schema.items():
+        if isinstance(spec, dict):
+            yield from _rows(spec, f"{prefix}{key}.")
+        else:
+            assert isinstance(spec, Field)
+            chk = spec.check
+            constraint = "one of " + ", ".join(f"`{c}`" for c in chk.split(":", 1)[1].split("|")) if chk.startswith("choice:") else _CHECKS.get(chk, chk)
+            yield f"| `{prefix}{key}` | {spec.unit or ('1' if spec.unit == '' else '—')} | {_fmt_default(spec.default)} | {constraint} | {spec.doc} |"
+
+
+RANDOM = """
+## `[random]` — random track-bed stiffness k2 (Monte Carlo runs)
+
+Validated by `slabtrack.bed.StiffnessSpec.from_dict`. Absent: the bed is deterministic.
+
+| key | unit | default | constraint | meaning |
+| --- | --- | --- | --- | --- |
+| `random.model` | — | `'iid'` | `variable`, `iid`, `field` | one value per realisation; an independent value per element (the paper's "spatial samples"; output CoV then depends on the element size, ∝ √h); a correlated Gaussian random field averaged over each element |
+| `random.distribution` | — | `'normal'` | `normal`, `lognormal`, `gamma` | marginal; the normal is truncated at `floor` (the paper's choice: truncation biases mean and CoV at CoV ≥ 0.3, the realised values are reported) |
+| `random.parameterisation` | — | `'paper'` | `paper`, `fixed_mean` | `paper`: sd fixed, mean = sd/CoV (paper Eq. 6); `fixed_mean`: mean fixed, sd = CoV·mean |
+| `random.cov` | 1 | 0.1 | 0 < CoV ≤ 2 | coefficient of variation |
+| `random.sd` | N/m² | 1.005e7 | > 0 | standard deviation (paper Table 1), used by `paper` |
+| `random.mean` | N/m² | 5.04e8 | > 0 | mean (paper Table 1), used by `fixed_mean` |
+| `random.floor` | N/m² | 1 % of the mean | 0 < floor < mean | truncation floor of the normal |
+| `random.covariance` | — | `'exponential'` | `exponential`, `gaussian`, `matern` | correlation function of the `field` model |
+| `random.correlation_length` | m | 5.0 | > 0 | θ in exp(−|τ|/θ), exp(−(τ/θ)²) or the Matérn scale |
+| `random.smoothness` | 1 | 1.5 | 0 < ν ≤ 20 | Matérn ν |
+| `random.sampling` | — | `'mc'` | `mc`, `lhs`, `sobol` | plain Monte Carlo; Latin hypercube and scrambled Sobol for the `variable` model |
+| `random.pad.*` | | | | the same keys for a random rail-pad stiffness k1; defaults: `fixed_mean` with mean = `track.pad.stiffness` |
+"""
+
+IRREGULARITY = """
+## `[irregularity]` — vertical rail irregularity η(x)
+
+Validated by `slabtrack.irregularity.IrregularitySpec.from_dict`; η is positive for a dip and
+enters the contact as δ = z_wheel − w_rail(x) − η(x). All components add up.
+
+| key | unit | default | constraint | meaning |
+| --- | --- | --- | --- | --- |
+| `irregularity.spectrum` | — | none | `german_low`, `german_high`, `fra1`…`fra6`, `chinese`, `table`, `none` | PSD of the random profile (spectral representation, random phases); `chinese` coefficients are from memory and need checking against TB/T 3352 |
+| `irregularity.psd_file` | — | — | CSV: wavelength (m), S(Ω) (m²/(rad/m)) | user PSD for `spectrum = "table"` |
+| `irregularity.wavelength_min` | m | spectrum's band | > 0, < wavelength_max | shortest wavelength |
+| `irregularity.wavelength_max` | m | spectrum's band | > wavelength_min | longest wavelength |
+| `irregularity.amplitude_scale` | 1 | 1.0 | ≥ 0 | multiplies the random part |
+| `irregularity.n_components` | 1 | 2048 | integer > 0 | least number of cosine components |
+| `irregularity.delta_omega` | rad/m | — | > 0 | component spacing instead of `n_components` |
+| `irregularity.profile_file` | — | — | CSV: x (m), η (m), x strictly increasing | deterministic measured profile |
+| `irregularity.defects` | — | [] | list of tables `kind` (`dip`, `joint`), `position` (m), `depth` (m), `length` (m) | isolated defects: a cosine dip, or a dipped joint (two ramps) |
+"""
+
+
+def _vehicle_presets() -> str:
+    from .vehicle import PRESETS, VehicleParameters
+
+    names = VehicleParameters.names()
+    lines = ["", "## Vehicle presets (`vehicle.preset`)", "",
+             "Full-vehicle masses and per-side suspension values; with `vehicle.single_rail = true` (default)",
+             "masses and inertias are halved for the one-rail track model (physics.md §2.2). Any value can be",
+             "overridden in `[vehicle.parameters]`.", "",
+             "| parameter | " + " | ".join(f"`{k}`" for k in PRESETS) + " |",
+             "| --- | " + " | ".join("---" for _ in PRESETS) + " |"]
+    for n in names:
+        lines.append(f"| `{n}` | " + " | ".join(f"{getattr(p, n):.6g}" for p in PRESETS.values()) + " |")
+    lines.append("")
+    lines += [f"- `{k}`: {p.source}" for k, p in PRESETS.items()]
+    return "\n".join(lines) + "\n"
+
+
+def config_reference() -> str:
+    """The Markdown text of docs/config.md."""
+    head = [
+        "# Configuration reference",
+        "",
+        "Generated from the schema by `python -m slabtrack.docgen` (a test checks it is up to date).",
+        "Numbers are SI; strings with units are converted with pint (`\"80 km/h\"`, `\"40 MN/m^2\"`).",
+        "Track coordinate x: 0 at the start of the measured zone; the mesh spans",
+        "[−extension, length + extension]. Displacements are positive downward.",
+        "Every invalid value is a one-line error naming the key, the value and the constraint.",
+        "",
+        "| key | unit (SI) | default | constraint | meaning |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    return "\n".join(head + list(_rows(SCHEMA, ""))) + "\n" + _vehicle_presets() + RANDOM + IRREGULARITY
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(config_reference(), end="")
