@@ -1,27 +1,33 @@
-"""High-level entry points: one deterministic run → one Dataset."""
+"""High-level entry points: one run → one Dataset."""
 
 from __future__ import annotations
 
-import numpy as np
 import xarray as xr
 
 from . import kernel
+from .config import load_config
 from .errors import SimulationError
 from .results import to_dataset
-from .solver import build_model, run_batch
+from .solver import run_batch
 
 __all__ = ["simulate"]
 
 
-def simulate(config=None, *, irregularity=None) -> xr.Dataset:
+def simulate(config=None, *, sample: int = 0, seed: int = 0, n_samples: int = 1,
+             irregularity=None) -> xr.Dataset:
     """Run one vehicle passage and return its results.
 
     Parameters
     ----------
     config : path, dict or None
         Configuration (see docs/config.md); None runs the paper case.
+    sample, seed, n_samples : int
+        When the configuration has random inputs (``[random]``, ``[irregularity]``), the run
+        uses realisation ``sample`` of a Monte Carlo run with root seed ``seed`` and
+        ``n_samples`` samples — the same inputs ``slabtrack mc`` gives that sample
+        (``n_samples`` matters only for Latin hypercube and Sobol designs).
     irregularity : (grid, x0, dx), optional
-        Rail irregularity on a uniform grid (m), overriding the config's ``[irregularity]``.
+        Rail irregularity η (m, positive = dip) on a uniform grid, overriding the config's.
 
     Returns
     -------
@@ -36,8 +42,24 @@ def simulate(config=None, *, irregularity=None) -> xr.Dataset:
     SimulationError
         The run diverged (the message names the time step and the wheel position).
     """
-    model = build_model(config)
-    batch = run_batch(model, model.props.k_bed[None, :], None, irregularity, record=True)
+    from .mc.evaluate import Realisation
+
+    cfg = load_config(config)
+    if not 0 <= sample < max(n_samples, sample + 1):
+        raise ValueError(f"sample must be >= 0 (got {sample})")
+    real = Realisation(cfg, max(n_samples, sample + 1), seed)
+    k_bed, k_pad, eta = real.inputs(sample)
+    if irregularity is not None:
+        eta = irregularity
+    batch = run_batch(real.model, k_bed[None, :], None if k_pad is None else k_pad[None, :], eta, record=True)
     if batch.status[0] != kernel.OK:
         raise SimulationError(batch.error_message(0))
-    return to_dataset(batch, 0)
+    ds = to_dataset(batch, 0)
+    if eta is not None:
+        import numpy as np
+
+        grid, x0, dx = eta
+        ds["irregularity"] = (("x_irregularity",), np.asarray(grid, float),
+                              {"units": "m", "long_name": "rail irregularity η (positive = dip)"})
+        ds = ds.assign_coords(x_irregularity=("x_irregularity", x0 + dx * np.arange(len(grid)), {"units": "m"}))
+    return ds
