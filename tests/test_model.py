@@ -39,7 +39,7 @@ def test_shape_functions_interpolate_cubics_exactly():
 
 
 def test_stencil_rhs_equals_band_products():
-    model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load"}})
+    model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load", "clearance": 0.5}})
     n = model.mesh.n_dof
     rng = np.random.default_rng(0)
     u, v, a = rng.normal(size=(3, n))
@@ -52,7 +52,7 @@ def test_stencil_rhs_equals_band_products():
 
 
 def test_band_solve_matches_lapack():
-    model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load"}})
+    model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load", "clearance": 0.5}})
     n = model.mesh.n_dof
     Kh = _stiffness(model, model.props.k_bed, model.props.k_pad) + model.coef[1] * model.C + model.coef[0] * model.M
     cb = _factor(Kh)
@@ -92,12 +92,7 @@ def test_vehicle_matrices_symmetric_and_static_load_76kN():
 def test_vehicle_eigenfrequencies_match_physics_md_sanity_values():
     """physics.md §2.3: full 2D ICE3 with wheels on 120 MN/m supports: car body 0.80 Hz bounce,
     1.09 Hz pitch, bogies 6.3 / 10.4 Hz, wheelsets ≈ 41.5 Hz."""
-    p = PRESETS["ice3"]
-    from dataclasses import replace
-
-    full = replace(p, primary_stiffness=2 * p.primary_stiffness, primary_damping=2 * p.primary_damping,
-                   secondary_stiffness=2 * p.secondary_stiffness, secondary_damping=2 * p.secondary_damping)
-    v = TenDofVehicle.build(full, single_rail=False)
+    v = TenDofVehicle.build(PRESETS["ice3"], single_rail=False)
     K = v.K.copy()
     K[v.wheel_dofs, v.wheel_dofs] += 120e6
     f = np.sqrt(np.abs(sla.eigh(K, v.M, eigvals_only=True))) / (2 * np.pi)

@@ -83,10 +83,10 @@ SCHEMA: dict[str, Any] = {
         "speed": Field("m/s", 80 / 3.6, "pos", "constant running speed"),
         "load": Field("N", [80e3], "list_pos", "moving loads (moving_load type): one number or a list"),
         "load_offsets": Field("m", [0.0], "numlist", "distance of each moving load behind the first (moving_load type)"),
-        "single_rail": Field(None, True, "bool", "halve masses and inertias for the one-rail track model"),
+        "single_rail": Field(None, True, "bool", "true: one-rail model (half masses and inertias, per-side suspension); false: whole-track 2D model (full masses, twice the per-side suspension)"),
         "start": Field("m", None, "num", "x of the leading wheel at t = 0 (default: whole vehicle on the track, rear wheel `clearance` from the left end)"),
         "stop": Field("m", None, "num", "x of the leading wheel at the end of the run (default: rear wheel past the measured zone)"),
-        "clearance": Field("m", 2.0, "nonneg", "smallest distance of any wheel from a track end"),
+        "clearance": Field("m", 5.0, "nonneg", "smallest distance of any wheel from a track end"),
         "parameters": {name: Field(unit, None, "pos", f"override the preset's {name}") for name, unit in _VEHICLE_PARAM_UNITS.items()},
     },
     "contact": {
@@ -226,8 +226,10 @@ def _check_consistency(cfg: dict) -> None:
         key = "vehicle.preset" if veh["type"] == "ten_dof" else "vehicle.load_offsets"
         value = veh["preset"] if veh["type"] == "ten_dof" else veh["load_offsets"]
         raise ConfigError(key, value, f"vehicle ({span:.3g} m between outer wheels, plus 2 × {veh['clearance']} m clearance) is longer than the track ({total:.3g} m including extensions)")
-    if cfg["solver"]["gamma"] < 0.5 or cfg["solver"]["beta"] < 0.25 * cfg["solver"]["gamma"]:
-        raise ConfigError("solver.beta", cfg["solver"]["beta"], "needs γ ≥ 1/2 and β ≥ γ/4 for unconditional stability")
+    if cfg["solver"]["gamma"] < 0.5:
+        raise ConfigError("solver.gamma", cfg["solver"]["gamma"], "must be >= 1/2 (Newmark: 2β ≥ γ ≥ 1/2 for unconditional stability)")
+    if 2 * cfg["solver"]["beta"] < cfg["solver"]["gamma"]:
+        raise ConfigError("solver.beta", cfg["solver"]["beta"], f"must be >= γ/2 = {cfg['solver']['gamma'] / 2:g} (Newmark: 2β ≥ γ ≥ 1/2 for unconditional stability)")
 
 
 def _vehicle_span(cfg: dict) -> float:

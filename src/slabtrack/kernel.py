@@ -360,14 +360,14 @@ def run_kernel(
             xj = x0[j] + speed * t
             wr = _rail_at(u, ew[j], Nw[j])
             Fj = F[j]
-            bad = not np.isfinite(Fj) or abs(wr) > max_disp
+            bad = not np.isfinite(Fj) or not abs(wr) <= max_disp
             if vehicle_on:
                 dl = z[wdof[j]] - wr - etaw[j]
                 fres, dres = _contact(dl, CH, linear, P0[j], d0[j], klin[j])
                 summ[S_RES] = max(summ[S_RES], abs(fres - Fj))
                 if record:
                     rec_delta[irec, j] = dl
-                bad = bad or abs(z[wdof[j]]) > max_disp
+                bad = bad or not abs(z[wdof[j]]) <= max_disp
             if bad:
                 out_int[0] = DIVERGED
                 out_int[1] = step

@@ -7,7 +7,8 @@ four wheelsets z_w; displacements positive downward, pitch positive nose-down, f
 
 Preset values are full-vehicle masses and per-side suspension values (physics.md §2.3). The
 track model carries one rail, so the default ``single_rail=True`` halves masses and inertias
-and keeps the per-side suspension (physics.md §2.2).
+and keeps the per-side suspension; ``single_rail=False`` is the whole-track 2D model with full
+masses and twice the per-side suspension (physics.md §2.2).
 """
 
 from __future__ import annotations
@@ -108,8 +109,9 @@ class TenDofVehicle:
         sec = [e[0] + Lc * e[1] - e[2], e[0] - Lc * e[1] - e[4]]
         pri = [e[2] + Lt * e[3] - e[6], e[2] - Lt * e[3] - e[7],
                e[4] + Lt * e[5] - e[8], e[4] - Lt * e[5] - e[9]]
-        K = _spring_matrix(sec + pri, [p.secondary_stiffness] * 2 + [p.primary_stiffness] * 4)
-        C = _spring_matrix(sec + pri, [p.secondary_damping] * 2 + [p.primary_damping] * 4)
+        sides = 1.0 if single_rail else 2.0  # whole-track 2D model: both sides' suspension
+        K = sides * _spring_matrix(sec + pri, [p.secondary_stiffness] * 2 + [p.primary_stiffness] * 4)
+        C = sides * _spring_matrix(sec + pri, [p.secondary_damping] * 2 + [p.primary_damping] * 4)
         masses = f * np.array([p.car_body_mass, p.car_body_pitch_inertia, p.bogie_mass,
                                p.bogie_pitch_inertia, p.bogie_mass, p.bogie_pitch_inertia]
                               + [p.wheelset_mass] * 4)

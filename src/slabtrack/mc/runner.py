@@ -1,0 +1,286 @@
+"""Run a Monte Carlo study chunk by chunk on any executor and store it as it goes.
+
+The evaluation of samples is supplied by the caller as a picklable top-level function with
+the contract documented in :func:`run_monte_carlo`. The runner decides which samples still
+have to be computed, cuts them into chunks, keeps a bounded number of chunks in flight on the
+executor and writes every finished chunk to the store at once, from the main process only.
+"""
+
+from __future__ import annotations
+
+import math
+import pickle
+import sys
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, wait
+from numbers import Integral
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from tqdm import tqdm
+
+from slabtrack.errors import ConfigError
+from slabtrack.mc.executors import check_executor_kind, check_workers, make_executor
+from slabtrack.mc.confighash import canonical_json
+from slabtrack.mc.store import StoreWriter, check_creatable, check_resumable, create_store
+from slabtrack.mc.types import ChunkResult, check_chunk_result
+
+__all__ = ["run_monte_carlo", "default_chunk_size", "ChunkResult", "ExecutorFailure"]
+
+#: Largest chunk chosen by default.
+MAX_DEFAULT_CHUNK = 64
+
+
+class ExecutorFailure(RuntimeError):
+    """The executor itself broke (worker pool died, dask gave up on a task).
+
+    Every chunk finished before the failure is stored; run again with ``resume=True``.
+    """
+
+
+def default_chunk_size(remaining: int, n_workers: int) -> int:
+    """``ceil(remaining / (4 * n_workers))`` clipped to ``[1, 64]``.
+
+    Four chunks per worker keep every worker busy until close to the end (a slow chunk
+    delays the finish by at most a quarter of one worker's share) and make the progress bar
+    move; the upper bound keeps the work lost by an interruption and the memory of a chunk
+    result small, and the per-chunk overhead (pickling, one store write) stays negligible
+    against samples that take milliseconds or more.
+    """
+    return int(min(MAX_DEFAULT_CHUNK, max(1, math.ceil(remaining / (4 * max(1, n_workers))))))
+
+
+def _positive_int(key: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral) or value <= 0:
+        raise ConfigError(key, value, "must be a positive integer")
+    return int(value)
+
+
+def _evaluate_chunk(evaluate, config, indices, root_seed, n_samples, history_indices):
+    """Worker side: call ``evaluate`` and turn any exception into a failed chunk."""
+    try:
+        result = evaluate(config, indices, root_seed, n_samples, history_indices)
+    except Exception as exc:  # noqa: BLE001 - a broken chunk must not stop the run
+        return ChunkResult.failed(indices, f"chunk failed: {type(exc).__name__}: {exc}")
+    try:
+        return check_chunk_result(result, indices)
+    except ValueError as exc:
+        return ChunkResult.failed(indices, f"chunk failed: invalid result: {exc}")
+
+
+def _is_executor_failure(exc: BaseException) -> bool:
+    if isinstance(exc, (BrokenExecutor, CancelledError)):
+        return True
+    distributed = sys.modules.get("distributed")
+    killed = getattr(distributed, "KilledWorker", None)
+    return killed is not None and isinstance(exc, killed)
+
+
+def _collect(future, indices: np.ndarray, writer: StoreWriter) -> ChunkResult:
+    """The checked result of a finished chunk; raises :class:`ExecutorFailure`."""
+    try:
+        result = future.result()
+    except BaseException as exc:
+        if _is_executor_failure(exc) or not isinstance(exc, Exception):
+            raise ExecutorFailure(
+                f"executor failed ({type(exc).__name__}: {exc}); the finished chunks are "
+                "stored, run again with resume=True"
+            ) from exc
+        return ChunkResult.failed(indices, f"chunk failed: {type(exc).__name__}: {exc}")
+    try:
+        result = check_chunk_result(result, indices)
+    except ValueError as exc:
+        return ChunkResult.failed(indices, f"chunk failed: invalid result: {exc}")
+    problem = writer.schema_problem(result)
+    if problem is not None:
+        return ChunkResult.failed(indices, f"chunk failed: result does not fit the store: {problem}")
+    return result
+
+
+def _check_history_indices(history_indices, n_samples: int) -> frozenset[int]:
+    try:
+        wanted = frozenset(int(i) for i in history_indices)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            "history_indices", history_indices, "must be an iterable of sample indices"
+        ) from None
+    bad = sorted(i for i in wanted if not 0 <= i < n_samples)
+    if bad:
+        raise ConfigError("history_indices", bad[:5], f"must lie in [0, {n_samples})")
+    return wanted
+
+
+def run_monte_carlo(
+    config: dict,
+    n_samples: int,
+    store_path,
+    *,
+    evaluate: Callable,
+    executor: str = "processes",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    seed: int = 0,
+    chunk_size: int | None = None,
+    history_indices=(),
+    resume: bool = False,
+    force: bool = False,
+    progress: bool = True,
+    max_in_flight: int | None = None,
+) -> Path:
+    """Evaluate ``n_samples`` realisations of ``config`` and store them in ``store_path``.
+
+    Evaluate contract::
+
+        evaluate(config: dict, indices: np.ndarray[int], root_seed: int, n_samples: int,
+                 history_indices: frozenset[int]) -> ChunkResult
+
+    ``evaluate`` must be a picklable top-level function (importable by module and name in
+    worker processes). It computes the samples ``indices`` (int64, sorted) of the run with
+    root seed ``root_seed`` and ``n_samples`` samples; the random inputs of sample ``i`` must
+    depend only on ``(config, root_seed, n_samples, i)``, drawn from
+    ``slabtrack.seeding.sample_rng(root_seed, i, stream)``, which makes the stored results
+    bit-identical whatever the executor, number of workers and chunk size. It returns a
+    :class:`~slabtrack.mc.types.ChunkResult` whose ``indices`` are those samples, with
+    ``summaries`` (float64 (n,), NaN where a sample failed), ``inputs`` ((n, ...)), ``errors``
+    (``""`` for success, else the message), ``units`` and ``histories`` (full time histories
+    as :class:`xarray.Dataset`, only for the samples in ``history_indices``, which the runner
+    passes as the requested indices that lie in this chunk). ``evaluate`` catches the
+    exceptions of a single sample itself and reports them in ``errors``; an exception that
+    escapes it, or a result that does not satisfy this contract, is recorded as the error of
+    every sample of the chunk and the run continues.
+
+    Parameters
+    ----------
+    config : dict
+        JSON-serialisable configuration; stored with its SHA-256 hash.
+    n_samples : int
+        Number of samples N (> 0).
+    store_path : str or path-like
+        Directory of the Zarr store of the run (see :mod:`slabtrack.mc.store`).
+    evaluate : callable
+        The evaluation function, see above.
+    executor : {"processes", "serial", "dask"}, default "processes"
+        Where chunks run, see :func:`~slabtrack.mc.executors.make_executor`.
+    workers : int, optional
+        Worker processes (default: one per core).
+    scheduler : str, optional
+        ``"tcp://HOST:PORT"`` of a dask scheduler (``executor="dask"`` only).
+    seed : int, default 0
+        Non-negative root seed.
+    chunk_size : int, optional
+        Samples per chunk; default :func:`default_chunk_size` of the samples still to do and
+        the executor's worker count (``ceil(remaining / (4 * workers))`` clipped to [1, 64]).
+    history_indices : iterable of int, default ()
+        Samples whose full time histories are kept in the store.
+    resume : bool, default False
+        Continue an existing store: only samples not flagged ``done`` are computed. The store
+        must have the same config hash, ``n_samples`` and seed. A missing store is created.
+    force : bool, default False
+        Replace an existing store.
+    progress : bool, default True
+        Show a progress bar (samples done, samples/s, ETA) when stderr is a terminal.
+    max_in_flight : int, optional
+        Chunks submitted but not yet collected; default ``2 * workers`` (1 for serial), so
+        every worker has one chunk running and one queued.
+
+    Returns
+    -------
+    pathlib.Path
+        The store path.
+
+    Raises
+    ------
+    ConfigError
+        Invalid arguments, an existing store without ``force``/``resume``, a store that does
+        not match on resume, or an unreachable scheduler.
+    ExecutorFailure
+        The executor broke down; finished chunks are stored and ``resume=True`` continues.
+    """
+    n_samples = _positive_int("n_samples", n_samples)
+    if chunk_size is not None:
+        chunk_size = _positive_int("chunk_size", chunk_size)
+    if max_in_flight is not None:
+        max_in_flight = _positive_int("max_in_flight", max_in_flight)
+    workers = check_workers(workers)
+    executor = check_executor_kind(executor)
+    if isinstance(seed, bool) or not isinstance(seed, Integral) or seed < 0:
+        raise ConfigError("seed", seed, "must be a non-negative integer")
+    seed = int(seed)
+    if not callable(evaluate):
+        raise ConfigError("evaluate", evaluate, "must be callable")
+    if executor == "processes":
+        try:
+            pickle.dumps(evaluate)
+        except Exception:  # noqa: BLE001 - any pickling problem means the same
+            raise ConfigError(
+                "evaluate", evaluate, "must be a picklable top-level function for 'processes'"
+            ) from None
+    if resume and force:
+        raise ConfigError("force", force, "cannot be combined with resume")
+    if scheduler is not None and executor != "dask":
+        raise ConfigError("scheduler", scheduler, "only used with executor 'dask'")
+    wanted = _check_history_indices(history_indices, n_samples)
+
+    # Check the store before starting any executor, create it once the executor is up, so
+    # that neither a bad store nor an unreachable scheduler costs the other.
+    store_path = Path(store_path)
+    resuming = resume and store_path.exists()
+    if resuming:
+        check_resumable(store_path, config, n_samples, seed)
+        remaining = StoreWriter(store_path).pending()
+        if len(remaining) == 0:
+            return store_path
+    else:
+        canonical_json(config)
+        check_creatable(store_path, force)
+
+    preload = (getattr(evaluate, "__module__", None) or "",)
+    with make_executor(executor, workers=workers, scheduler=scheduler, preload=preload) as pool:
+        if not resuming:
+            create_store(store_path, config, n_samples, seed, force=force)
+        writer = StoreWriter(store_path)
+        writer.add_history_indices(wanted)
+        remaining = writer.pending()
+        n_workers = getattr(pool, "n_workers", 1)
+        size = chunk_size or default_chunk_size(len(remaining), n_workers)
+        limit = max_in_flight or (1 if executor == "serial" else 2 * n_workers)
+        chunks = deque(
+            remaining[start : start + size] for start in range(0, len(remaining), size)
+        )
+        in_flight: dict = {}
+        n_failed = 0
+        bar = tqdm(
+            total=n_samples,
+            initial=n_samples - len(remaining),
+            unit="sample",
+            desc="Monte Carlo",
+            disable=not (progress and sys.stderr.isatty()),
+            smoothing=0.1,
+        )
+        try:
+            while chunks or in_flight:
+                while chunks and len(in_flight) < limit:
+                    indices = chunks.popleft()
+                    mine = frozenset(int(i) for i in indices if int(i) in wanted)
+                    future = pool.submit(
+                        _evaluate_chunk, evaluate, config, indices, seed, n_samples, mine
+                    )
+                    in_flight[future] = indices
+                finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+                for future in finished:
+                    indices = in_flight.pop(future)
+                    result = _collect(future, indices, writer)
+                    writer.write_chunk(result)
+                    failed = sum(1 for text in result.errors if text)
+                    if failed:
+                        n_failed += failed
+                        bar.set_postfix(failed=n_failed, refresh=False)
+                    bar.update(len(indices))
+        except BaseException:
+            for future in in_flight:
+                future.cancel()
+            raise
+        finally:
+            bar.close()
+    return store_path
