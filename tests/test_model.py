@@ -56,12 +56,9 @@ def test_band_solve_matches_lapack():
     n = model.mesh.n_dof
     Kh = _stiffness(model, model.props.k_bed, model.props.k_pad) + model.coef[1] * model.C + model.coef[0] * model.M
     cb = _factor(Kh)
-    Lf = np.zeros((n, 8))
-    for k in range(1, 8):
-        Lf[k:, k] = cb[k, : n - k]
     b = np.random.default_rng(1).normal(size=n)
     x = np.zeros(n)
-    kernel.band_solve(Lf.ravel(), 1.0 / cb[0], b, x)
+    kernel.band_solve(*kernel.factor_arrays(cb), b, x)
     ref = sla.cho_solve_banded((cb, True), b)
     assert np.allclose(x, ref, rtol=1e-12, atol=1e-14 * np.abs(ref).max())
 

@@ -18,7 +18,8 @@ Per step (derivation in docs/theory.md):
 5. Newmark updates; the contact residual is re-evaluated from the final state; records,
    envelopes over the measured zone, scalar summaries, divergence check.
 
-``K̂ = K + a1 C + a0 M`` is factorised once per realisation, outside (LAPACK ``pbtrf``).
+``K̂ = K + a1 C + a0 M`` is factorised once per realisation, outside (LAPACK ``pbtrf``);
+:func:`factor_arrays` rearranges the factor for :func:`band_solve`.
 """
 
 from __future__ import annotations
@@ -39,31 +40,43 @@ N_ENV = 6
 
 
 @njit(cache=True)
-def band_solve(Lf, dinv, b, x):
-    """Solve (L Lᵀ) x = b with ``Lf[8 i + k] = L[i, i-k]`` (k = 1..7), ``dinv[i] = 1/L[i, i]``."""
+def band_solve(Fw, Bw, d, b, x):
+    """Solve (L Lᵀ) x = b for a banded Cholesky factor L of half-bandwidth 7.
+
+    ``Fw[8 i + k] = L[i, i-k] / L[i, i]``, ``Bw[8 i + k] = L[i+k, i] / L[i, i]`` (k = 1..7, zero
+    beyond the matrix), ``d[i] = 1 / L[i, i]``. The last seven unknowns are kept in registers
+    (a sliding window), and the scaling by 1/L_ii is folded into the factor, so the chain of
+    dependent operations per row is one multiply and one subtraction.
+    """
     n = b.shape[0]
-    for i in range(min(HB, n)):
-        acc = b[i]
-        for k in range(i, 0, -1):
-            acc -= Lf[8 * i + k] * x[i - k]
-        x[i] = acc * dinv[i]
-    for i in range(HB, n):
+    x1 = x2 = x3 = x4 = x5 = x6 = x7 = 0.0
+    for i in range(n):
         o = 8 * i
-        acc = (b[i] - Lf[o + 7] * x[i - 7] - Lf[o + 6] * x[i - 6] - Lf[o + 5] * x[i - 5]
-               - Lf[o + 4] * x[i - 4] - Lf[o + 3] * x[i - 3] - Lf[o + 2] * x[i - 2])
-        acc -= Lf[o + 1] * x[i - 1]
-        x[i] = acc * dinv[i]
-    for i in range(n - 1, max(n - 1 - HB, -1), -1):
-        acc = x[i]
-        for k in range(n - 1 - i, 0, -1):
-            acc -= Lf[8 * (i + k) + k] * x[i + k]
-        x[i] = acc * dinv[i]
-    for i in range(n - 1 - HB, -1, -1):
-        acc = (x[i] - Lf[8 * (i + 7) + 7] * x[i + 7] - Lf[8 * (i + 6) + 6] * x[i + 6]
-               - Lf[8 * (i + 5) + 5] * x[i + 5] - Lf[8 * (i + 4) + 4] * x[i + 4]
-               - Lf[8 * (i + 3) + 3] * x[i + 3] - Lf[8 * (i + 2) + 2] * x[i + 2])
-        acc -= Lf[8 * (i + 1) + 1] * x[i + 1]
-        x[i] = acc * dinv[i]
+        acc = (b[i] * d[i] - Fw[o + 7] * x7 - Fw[o + 6] * x6 - Fw[o + 5] * x5 - Fw[o + 4] * x4
+               - Fw[o + 3] * x3 - Fw[o + 2] * x2)
+        xi = acc - Fw[o + 1] * x1
+        x[i] = xi
+        x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
+    x1 = x2 = x3 = x4 = x5 = x6 = x7 = 0.0
+    for i in range(n - 1, -1, -1):
+        o = 8 * i
+        acc = (x[i] * d[i] - Bw[o + 7] * x7 - Bw[o + 6] * x6 - Bw[o + 5] * x5 - Bw[o + 4] * x4
+               - Bw[o + 3] * x3 - Bw[o + 2] * x2)
+        xi = acc - Bw[o + 1] * x1
+        x[i] = xi
+        x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
+
+
+def factor_arrays(cb: np.ndarray):
+    """(Fw, Bw, d) for :func:`band_solve` from a LAPACK lower band factor ``cb`` (8, n)."""
+    n = cb.shape[1]
+    d = 1.0 / cb[0]
+    Fw = np.zeros((n, 8))
+    Bw = np.zeros((n, 8))
+    for k in range(1, 8):
+        Fw[k:, k] = cb[k, : n - k] * d[k:]
+        Bw[: n - k, k] = cb[k, : n - k] * d[: n - k]
+    return Fw.ravel(), Bw.ravel(), d
 
 
 @njit(cache=True)
@@ -181,7 +194,7 @@ def _node_moment(u, b, node, last, h, EI):
 @njit(cache=True)
 def run_kernel(
     n_steps, dt, coef, gamma,
-    Lf, dinv, m1, m2, c1, c2, x_left, h, n_el,
+    Fw, Bw, dinv, m1, m2, c1, c2, x_left, h, n_el,
     x0, speed, loads, vehicle_on,
     Mv, Cv, Hv, gv, wdof,
     CH, linear, P0, d0, klin, tol, max_iter,
@@ -251,7 +264,7 @@ def run_kernel(
                         for dd in range(2):
                             unit[:] = 0.0
                             unit[4 * node + dd] = 1.0
-                            band_solve(Lf, dinv, unit, G[j, found, dd])
+                            band_solve(Fw, Bw, dinv, unit, G[j, found, dd])
                         slot_node[j, found] = node
                     gsl[j, 2 * nd] = 2 * found
                     gsl[j, 2 * nd + 1] = 2 * found + 1
@@ -338,7 +351,7 @@ def run_kernel(
             r[b + 1] += Nw[j, 1] * F[j]
             r[b + 4] += Nw[j, 2] * F[j]
             r[b + 5] += Nw[j, 3] * F[j]
-        band_solve(Lf, dinv, r, un)
+        band_solve(Fw, Bw, dinv, r, un)
         for i in range(n):
             anew = a0 * (un[i] - u[i]) - a2 * v[i] - a3 * a[i]
             v[i] += dt * ((1.0 - gamma) * a[i] + gamma * anew)

@@ -18,7 +18,7 @@ from . import fem, kernel
 from .config import load_config, slab_properties, vehicle_parameters
 from .contact import hertz_coefficient
 from .errors import ConfigError, SimulationError
-from .track import HALF_BAND, Mesh, TrackProperties, assemble, band_matvec, band_to_lower
+from .track import Mesh, TrackProperties, assemble, band_matvec, band_to_lower
 from .vehicle import MovingLoads, TenDofVehicle
 
 __all__ = ["Model", "BatchResult", "build_model", "run_batch", "static_solution"]
@@ -323,9 +323,7 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
         eta0 = np.interp(model.x0, xg, eta_s)
         u, z, F = static_solution(model, k_bed[s], k_pad[s], eta0, tol)
         cb = _factor(_stiffness(model, k_bed[s], k_pad[s]) + a1 * model.C + a0 * model.M)
-        Lf = np.zeros((n, HALF_BAND + 1))
-        for k in range(1, HALF_BAND + 1):
-            Lf[k:, k] = cb[k, : n - k]
+        Fw, Bw, dinv = kernel.factor_arrays(cb)
         if model.vehicle is not None and window == 0:
             window = _column_window(model, cb)
         out.static_F[:, s] = F
@@ -353,7 +351,7 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
                 obs_max[qn, o] = model.obs_coef[o, qn] @ u[model.obs_idx[o, qn]]
         kernel.run_kernel(
             model.n_steps, model.dt, model.coef, cfg["solver"]["gamma"],
-            Lf.ravel(), 1.0 / cb[0], model.props.rail_mass, model.props.slab_mass,
+            Fw, Bw, dinv, model.props.rail_mass, model.props.slab_mass,
             model.props.c_pad, model.props.c_bed, mesh.x_left, mesh.element_length, mesh.n_elements,
             model.x0, model.speed, P.astype(float), model.vehicle is not None,
             Mv, Cv, Hv, gv, wdof,
