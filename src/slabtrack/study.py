@@ -1,0 +1,318 @@
+"""Parameter studies: a grid of Monte Carlo cells over configuration keys, in one store.
+
+A study file (TOML)::
+
+    [study]
+    base = "paper"                 # a preset name or a config file (relative to this file)
+    n_samples = 200
+    seed = 0
+    [study.grid]                   # dotted config keys and their values (numbers or with units)
+    "track.slab.thickness" = [0.2, 0.3, 0.4]
+    "random.cov" = [0.1, 0.2, 0.3, 0.4, 0.5]
+    "vehicle.speed" = ["50 km/h", "80 km/h", "120 km/h", "160 km/h"]
+    [study.dims]                   # optional dimension names (default: see DIM_NAMES)
+    [base.random]                  # any config table under [base] overrides the base config
+    parameterisation = "paper"
+
+The store is a directory: ``study.json`` (the resolved definition) and one Monte Carlo store
+per cell under ``cells/``. All cells share one executor: their chunks are queued together,
+so every worker stays busy until the whole grid is done. ``open_study`` assembles one
+``xarray.Dataset`` with the grid dimensions and ``sample``.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import itertools
+import json
+import shutil
+import sys
+import tomllib
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, wait
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .config import PRESET_NAMES, SCHEMA, Field, config_to_json, flatten, load_config, preset_text
+from .errors import ConfigError
+
+__all__ = ["Study", "load_study", "run_study", "open_study", "STUDY_PRESETS", "DIM_NAMES"]
+
+#: Default dimension names of common grid keys.
+DIM_NAMES = {
+    "track.slab.thickness": "thickness", "random.cov": "cov", "vehicle.speed": "speed",
+    "track.element_length": "element_length", "random.correlation_length": "correlation_length",
+    "vehicle.preset": "preset", "random.parameterisation": "parameterisation",
+    "random.model": "model", "random.distribution": "distribution",
+}
+STUDY_PRESETS = ("paper-table3", "paper-table3-fixed-mean")
+_STUDY_KEYS = {"base", "n_samples", "seed", "grid", "dims"}
+_MARK = "slabtrack-study"
+
+
+@dataclass(frozen=True)
+class Study:
+    """A resolved study: base config, grid axes, samples per cell and root seed."""
+
+    base: dict
+    keys: tuple[str, ...]
+    dims: tuple[str, ...]
+    values: tuple[tuple, ...]  # raw values per axis as given (for the cell configs)
+    coords: tuple[tuple, ...]  # coordinate values per axis (SI; speeds in km/h)
+    units: tuple[str, ...]
+    n_samples: int
+    seed: int
+
+    def cells(self):
+        """(index tuple, label dict, resolved config) of every grid cell."""
+        for idx in itertools.product(*(range(len(v)) for v in self.values)):
+            label = {d: self.coords[a][i] for a, (d, i) in enumerate(zip(self.dims, idx))}
+            cfg = copy.deepcopy(self.base)
+            for a, i in enumerate(idx):
+                _set(cfg, self.keys[a], self.values[a][i])
+            where = ", ".join(f"{d} = {v}" for d, v in label.items())
+            try:
+                resolved = load_config(cfg)
+            except ConfigError as exc:
+                raise ConfigError(exc.key, exc.value, f"{exc.constraint} (study cell {where})") from None
+            yield idx, label, resolved
+
+    def definition(self) -> dict:
+        return {"base": self.base, "grid": dict(zip(self.keys, [list(v) for v in self.values])),
+                "dims": dict(zip(self.keys, self.dims)), "n_samples": self.n_samples, "seed": self.seed}
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(v) for v in self.values)
+
+
+def _set(cfg: dict, key: str, value) -> None:
+    parts = key.split(".")
+    node = cfg
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+    node[parts[-1]] = value
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        out[k] = _merge(out.get(k, {}), v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
+    return out
+
+
+def _schema_unit(key: str) -> str:
+    node = SCHEMA
+    for p in key.split("."):
+        node = node.get(p) if isinstance(node, dict) else None
+        if node is None:
+            break
+    if isinstance(node, Field):
+        return node.unit or ""
+    from .bed import UNITS
+
+    return UNITS.get(key.split(".")[-1], "") if key.startswith("random.") else ""
+
+
+def load_study(source) -> Study:
+    """Read and validate a study (TOML path, preset name or dict)."""
+    base_dir = Path(".")
+    if isinstance(source, dict):
+        raw = source
+    elif str(source) in STUDY_PRESETS:
+        raw = tomllib.loads(preset_text(str(source)))
+    else:
+        path = Path(source)
+        base_dir = path.parent
+        try:
+            raw = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise ConfigError("study", str(path), "file not found") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError("study", str(path), f"not valid TOML ({exc})") from None
+    st = raw.get("study")
+    if not isinstance(st, dict):
+        raise ConfigError("study", st, "a study file needs a [study] table")
+    for k in st:
+        if k not in _STUDY_KEYS:
+            close = difflib.get_close_matches(k, _STUDY_KEYS, n=1)
+            raise ConfigError(f"study.{k}", st[k], "unknown key" + (f" (did you mean '{close[0]}'?)" if close else ""))
+    base_name = st.get("base", "paper")
+    if base_name in PRESET_NAMES:
+        base = tomllib.loads(preset_text(base_name))
+    else:
+        p = base_dir / str(base_name)
+        if not p.exists():
+            raise ConfigError("study.base", base_name, f"neither a preset ({', '.join(PRESET_NAMES)}) nor a file")
+        base = tomllib.loads(p.read_text())
+    base = _merge(base, raw.get("base", {}))
+    resolved = load_config(base)
+    grid = st.get("grid", {})
+    if not isinstance(grid, dict) or not grid:
+        raise ConfigError("study.grid", grid, "must name at least one config key with a list of values")
+    known = flatten({k: v for k, v in resolved.items() if isinstance(v, dict)})
+    keys, dims, values, coords, units = [], [], [], [], []
+    names = st.get("dims", {})
+    for key, vals in grid.items():
+        if key not in known:
+            close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise ConfigError(f"study.grid.{key}", vals, f"not a key of the base config{hint}")
+        vals = vals if isinstance(vals, list) else [vals]
+        if not vals:
+            raise ConfigError(f"study.grid.{key}", vals, "empty list of values")
+        unit = _schema_unit(key)
+        cvals = []
+        for v in vals:
+            if isinstance(v, (int, float, str)) and unit and not isinstance(v, bool):
+                from .units import to_si
+
+                x = to_si(f"study.grid.{key}", v, unit)
+                cvals.append(round(x * 3.6, 9) if unit == "m/s" else x)
+            else:
+                cvals.append(v)
+        keys.append(key)
+        dims.append(names.get(key, DIM_NAMES.get(key, key.split(".")[-1])))
+        values.append(tuple(vals))
+        coords.append(tuple(cvals))
+        units.append("km/h" if unit == "m/s" else unit)
+    if len(set(dims)) != len(dims):
+        raise ConfigError("study.dims", dims, "dimension names must be distinct")
+    n = st.get("n_samples", 100)
+    if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
+        raise ConfigError("study.n_samples", n, "must be a positive integer")
+    seed = st.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError("study.seed", seed, "must be a non-negative integer")
+    study = Study(base, tuple(keys), tuple(dims), tuple(values), tuple(coords), tuple(units), n, seed)
+    for _ in study.cells():  # every cell validates (errors name the cell)
+        pass
+    return study
+
+
+def _cell_path(store: Path, idx: tuple) -> Path:
+    return store / "cells" / ("cell_" + "_".join(str(i) for i in idx))
+
+
+def run_study(study: Study, store, *, executor="processes", workers=None, scheduler=None,
+              chunk_size=None, resume=False, force=False, progress=True, n_samples=None) -> Path:
+    """Run every cell of ``study`` into ``store``; returns the store path.
+
+    Chunks of all cells go through one executor with a bounded number in flight, so all
+    workers stay busy; every finished chunk is written at once (resumable with ``resume``).
+    """
+    from dataclasses import replace
+
+    from tqdm import tqdm
+
+    from .mc.evaluate import evaluate
+    from .mc.executors import make_executor
+    from .mc.runner import _collect, _evaluate_chunk, default_chunk_size
+    from .mc.store import StoreWriter, check_resumable, create_store
+
+    if n_samples is not None:
+        if n_samples <= 0:
+            raise ConfigError("n_samples", n_samples, "must be a positive integer")
+        study = replace(study, n_samples=int(n_samples))
+    store = Path(store)
+    definition = json.loads(config_to_json(study.definition()))
+    index = store / "study.json"
+    if store.exists() and any(store.iterdir()):
+        if not index.exists():
+            raise ConfigError("store", str(store), "exists and is not a slabtrack study store; nothing was changed")
+        stored = json.loads(index.read_text())
+        if resume:
+            diff = sorted(k for k in set(flatten(stored["definition"])) | set(flatten(definition))
+                          if flatten(stored["definition"]).get(k) != flatten(definition).get(k))
+            if diff:
+                raise ConfigError("--resume", str(store), f"the stored study differs in {', '.join(diff[:6])}; nothing was changed")
+        elif force:
+            shutil.rmtree(store)
+        else:
+            raise ConfigError("store", str(store), "exists; use --force to overwrite or --resume to continue")
+    store.mkdir(parents=True, exist_ok=True)
+    if not index.exists():
+        index.write_text(json.dumps({"format": _MARK, "version": 1, "definition": definition,
+                                     "dims": list(study.dims), "coords": [list(c) for c in study.coords],
+                                     "units": list(study.units), "keys": list(study.keys)}, indent=1))
+    cells = list(study.cells())
+    writers = {}
+    for idx, _, cfg in cells:
+        path = _cell_path(store, idx)
+        if path.exists():
+            check_resumable(path, cfg, study.n_samples, study.seed)
+        else:
+            create_store(path, cfg, study.n_samples, study.seed)
+        writers[idx] = StoreWriter(path)
+    with make_executor(executor, workers=workers, scheduler=scheduler, preload=("slabtrack.mc.evaluate",)) as pool:
+        n_workers = getattr(pool, "n_workers", 1)
+        queue = deque()
+        for idx, _, cfg in cells:
+            todo = writers[idx].pending()
+            size = chunk_size or default_chunk_size(max(len(todo), 1), n_workers)
+            for s in range(0, len(todo), size):
+                queue.append((idx, cfg, todo[s:s + size]))
+        total = len(cells) * study.n_samples
+        left = sum(len(q[2]) for q in queue)
+        bar = tqdm(total=total, initial=total - left, unit="sample", desc="study",
+                   disable=not (progress and sys.stderr.isatty()), smoothing=0.1)
+        limit = 1 if executor == "serial" else 2 * n_workers
+        in_flight = {}
+        try:
+            while queue or in_flight:
+                while queue and len(in_flight) < limit:
+                    idx, cfg, chunk = queue.popleft()
+                    fut = pool.submit(_evaluate_chunk, evaluate, cfg, chunk, study.seed, study.n_samples, frozenset())
+                    in_flight[fut] = (idx, chunk)
+                done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+                for fut in done:
+                    idx, chunk = in_flight.pop(fut)
+                    writers[idx].write_chunk(_collect(fut, chunk, writers[idx]))
+                    bar.update(len(chunk))
+        finally:
+            bar.close()
+    return store
+
+
+def open_study(path) -> xr.Dataset:
+    """One Dataset of a study store: grid dimensions + ``sample`` (NaN where not done)."""
+    from .mc.store import open_store
+
+    path = Path(path)
+    index = path / "study.json"
+    if not index.exists():
+        raise ConfigError("store", str(path), "not a slabtrack study store (no study.json)")
+    meta = json.loads(index.read_text())
+    dims, coords, units = meta["dims"], meta["coords"], meta["units"]
+    shape = tuple(len(c) for c in coords)
+    parts = {}
+    for idx in itertools.product(*(range(n) for n in shape)):
+        p = _cell_path(path, idx)
+        if p.exists():
+            parts[idx] = open_store(p)
+    if not parts:
+        raise ConfigError("store", str(path), "has no cells yet")
+    first = next(iter(parts.values()))
+    n = first.sizes["sample"]
+    names = [k for k, v in first.data_vars.items() if v.dims == ("sample",)]
+    data = {}
+    for name in names:
+        dtype = first[name].dtype
+        fill = False if dtype == bool else ("" if dtype.kind in "OUS" else np.nan)
+        arr = np.full(shape + (n,), fill, dtype=object if dtype.kind in "OUS" else (bool if dtype == bool else float))
+        for idx, ds in parts.items():
+            arr[idx] = ds[name].values
+        data[name] = (tuple(dims) + ("sample",), arr.astype(str) if dtype.kind in "OUS" else arr, dict(first[name].attrs))
+    ds = xr.Dataset(data, coords={d: (d, np.asarray(c), {"units": u}) for d, c, u in zip(dims, coords, units)})
+    ds = ds.assign_coords(sample=np.arange(n))
+    if "done" not in ds:
+        ds["done"] = (tuple(dims) + ("sample",), np.zeros(shape + (n,), bool))
+    missing = [idx for idx in itertools.product(*(range(k) for k in shape)) if idx not in parts]
+    ds.attrs.update({"study": json.dumps(meta["definition"]), "n_samples": n,
+                     "seed": meta["definition"]["seed"], "slabtrack_version": first.attrs.get("slabtrack_version", ""),
+                     "missing_cells": len(missing)})
+    return ds

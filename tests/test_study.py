@@ -1,0 +1,93 @@
+"""Parameter studies: grid validation, one store for all cells, resume, open_study."""
+
+import json
+
+import numpy as np
+import pytest
+
+from slabtrack.errors import ConfigError
+from slabtrack.study import load_study, open_study, run_study
+
+TINY_BASE = {
+    "track": {"length": 4.0, "extension": 3.0, "element_length": 0.5},
+    "vehicle": {"type": "moving_load", "clearance": 0.5},
+    "solver": {"dt": 5e-4},
+    "random": {"model": "iid", "distribution": "lognormal", "parameterisation": "fixed_mean", "mean": 5e7},
+}
+
+
+def tiny(n=3, **grid):
+    grid = grid or {"track.slab.thickness": [0.2, 0.4], "random.cov": [0.1, 0.3], "vehicle.speed": ["50 km/h", "100 km/h"]}
+    return {"study": {"base": "paper", "n_samples": n, "seed": 1, "grid": grid}, "base": TINY_BASE}
+
+
+def test_grid_dims_coords_and_units():
+    s = load_study(tiny())
+    assert s.dims == ("thickness", "cov", "speed") and s.shape == (2, 2, 2)
+    assert s.coords[2] == (50.0, 100.0) and s.units[2] == "km/h"
+    assert len(list(s.cells())) == 8
+
+
+@pytest.mark.parametrize("grid,match", [
+    ({"track.slab.thicknes": [0.2]}, "did you mean 'track.slab.thickness'"),
+    ({"random.cov": []}, "empty list"),
+    ({"random.cov": [0.1, 5.0]}, "study cell cov = 5.0"),
+])
+def test_bad_grids_are_clear_errors(grid, match):
+    with pytest.raises(ConfigError, match=match):
+        load_study(tiny(**grid))
+
+
+def test_empty_grid_is_an_error():
+    raw = tiny()
+    raw["study"]["grid"] = {}
+    with pytest.raises(ConfigError, match="at least one config key"):
+        load_study(raw)
+
+
+def test_run_open_resume_and_refusals(tmp_path):
+    s = load_study(tiny(n=8))
+    store = tmp_path / "st.zarr"
+    run_study(s, store, executor="serial", progress=False)
+    ds = open_study(store)
+    assert dict(ds.sizes) == {"thickness": 2, "cov": 2, "speed": 2, "sample": 8}
+    assert ds["done"].values.all()
+    w = ds["max_rail_displacement"]
+    assert np.isfinite(w.values).all() and w.attrs["units"] == "m"
+    # a thinner slab deflects more on average; more CoV spreads the slab deflection more
+    m = w.mean("sample")
+    assert (m.sel(thickness=0.2) > m.sel(thickness=0.4)).all()
+    # bed CoV 0.3 vs 0.1 triples the input spread; the output sd (pooled over the other
+    # cells, 32 samples each) must grow clearly
+    sd = ds["max_slab_displacement"].std("sample").mean(["thickness", "speed"])
+    assert float(sd.sel(cov=0.3)) > 1.5 * float(sd.sel(cov=0.1))
+    # a store that exists is not overwritten without force, and resume of a finished study is a no-op
+    with pytest.raises(ConfigError, match="exists; use --force"):
+        run_study(s, store, executor="serial", progress=False)
+    before = open_study(store)["max_rail_displacement"].values.copy()
+    run_study(s, store, executor="serial", progress=False, resume=True)
+    assert np.array_equal(open_study(store)["max_rail_displacement"].values, before)
+    other = load_study(tiny(n=8, **{"random.cov": [0.1, 0.2]}))
+    with pytest.raises(ConfigError, match="differs in"):
+        run_study(other, store, executor="serial", progress=False, resume=True)
+
+
+def test_cell_results_equal_a_plain_monte_carlo_run(tmp_path):
+    from slabtrack.mc import open_store, run_monte_carlo
+    from slabtrack.mc.evaluate import evaluate
+
+    s = load_study(tiny(n=2, **{"random.cov": [0.2]}))
+    run_study(s, tmp_path / "st.zarr", executor="serial", progress=False)
+    _, _, cfg = next(s.cells())
+    run_monte_carlo(cfg, 2, tmp_path / "mc.zarr", evaluate=evaluate, executor="serial", seed=1, progress=False)
+    a = open_study(tmp_path / "st.zarr")["max_slab_displacement"].isel(cov=0).values.ravel()
+    b = open_store(tmp_path / "mc.zarr")["max_slab_displacement"].values
+    assert np.array_equal(a, b)
+
+
+def test_not_a_study_store_is_refused(tmp_path):
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "file.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="not a slabtrack study store"):
+        run_study(load_study(tiny()), tmp_path / "x", executor="serial", progress=False, force=True)
+    assert (tmp_path / "x" / "file.txt").read_text() == "mine"
