@@ -166,6 +166,54 @@ def plot(store, outdir):
     click.echo(f"wrote {len(paths)} figures to {outdir}")
 
 
+@main.command()
+@click.argument("study_file")
+@click.option("--store", required=True, type=click.Path(), help="study store directory to write")
+@click.option("-n", "--samples", "n", type=int, default=None, help="samples per cell (overrides the study file)")
+@click.option("--executor", default="processes", show_default=True, help="serial | processes | dask")
+@click.option("--workers", type=int, default=None)
+@click.option("--scheduler", default=None, help="dask scheduler address tcp://HOST:PORT")
+@click.option("--chunk-size", type=int, default=None)
+@click.option("--resume", is_flag=True)
+@click.option("--force", is_flag=True)
+@click.option("--no-progress", is_flag=True)
+@_friendly
+def study(study_file, store, n, executor, workers, scheduler, chunk_size, resume, force, no_progress):
+    """Run a grid of Monte Carlo cells (STUDY_FILE: a study TOML or a preset such as paper-table3)."""
+    from .study import load_study, run_study
+
+    st = load_study(study_file)
+    path = run_study(st, store, executor=executor, workers=workers, scheduler=scheduler, chunk_size=chunk_size,
+                     resume=resume, force=force, progress=not no_progress, n_samples=n)
+    click.echo(f"wrote {path}")
+
+
+@main.command()
+@click.argument("store", type=click.Path())
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False))
+@click.option("--format", "fmt", type=click.Choice(["html", "md"]), default="html", show_default=True)
+@click.option("--verification", "verification", type=click.Path(file_okay=False), default=None,
+              help="folder of a `slabtrack verify` run to include")
+@_friendly
+def report(store, output, fmt, verification):
+    """A self-contained report (HTML or Markdown, with CSV tables) of a study store."""
+    import csv
+
+    from .report import build_report
+    from .study import open_study
+
+    ds = open_study(store)
+    rows, extra = None, ()
+    if verification:
+        vdir = Path(verification)
+        with open(vdir / "verification.csv", newline="") as fh:
+            rows = [dict(r, passed=r.get("passed") in ("True", "true", "1")) for r in csv.DictReader(fh)]
+        if (vdir / "verification.png").exists():
+            extra = (vdir / "verification.png",)
+    build_report(ds, output, fmt=fmt, verification=rows, extra_figures=extra)
+    click.echo(f"wrote {output}")
+
+
 def _summary_view(ds):
     """The per-sample scalar summaries of a store, failed samples marked."""
     from .results import SUMMARY_UNITS

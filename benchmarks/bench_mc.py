@@ -1,0 +1,68 @@
+"""Monte Carlo throughput on the paper case (10-DOF vehicle, 80 km/h, 50 m zone + 25 m
+extensions, h = 0.25 m, dt = 1e-4 s, iid normal bed, CoV 0.2), with 1 and 2 workers, and the
+cost of adding a random rail irregularity (German low interference, 1–80 m).
+
+    .venv/bin/python benchmarks/bench_mc.py [-n 16] [--json benchmarks/results/mc.json]
+
+Prints samples/s for each case; serial per-sample times with and without irregularity are
+measured in the same process, so their ratio is robust to the machine's load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import slabtrack
+from slabtrack.mc import run_monte_carlo
+from slabtrack.mc.evaluate import evaluate
+
+BASE = {"random": {"model": "iid", "distribution": "normal", "parameterisation": "paper", "cov": 0.2}}
+IRR = dict(BASE, irregularity={"spectrum": "german_low", "wavelength_min": 1.0, "wavelength_max": 80.0})
+
+
+def throughput(cfg, n, workers, executor="processes"):
+    tmp = Path(tempfile.mkdtemp())
+    try:
+        t = time.perf_counter()
+        run_monte_carlo(cfg, n, tmp / "s.zarr", evaluate=evaluate, executor=executor, workers=workers, progress=False)
+        return n / (time.perf_counter() - t)
+    finally:
+        shutil.rmtree(tmp)
+
+
+def serial_seconds(cfg, n):
+    cfg = slabtrack.load_config(cfg)
+    evaluate(cfg, [0], 0, n, frozenset())  # JIT and model warm-up
+    t = time.perf_counter()
+    evaluate(cfg, list(range(1, n)), 0, n, frozenset())
+    return (time.perf_counter() - t) / (n - 1)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("-n", type=int, default=16, help="samples per throughput run")
+    ap.add_argument("--json", default="benchmarks/results/mc.json")
+    args = ap.parse_args()
+    cfg = slabtrack.load_config(BASE)
+    out = {"n_samples": args.n, "cores": os.cpu_count()}
+    throughput(cfg, 2, 1)  # warm the on-disk JIT cache
+    out["samples_per_s_1_worker"] = throughput(cfg, args.n, 1)
+    out["samples_per_s_2_workers"] = throughput(cfg, args.n, 2)
+    out["samples_per_s_default"] = throughput(cfg, args.n, None)
+    s0 = serial_seconds(BASE, 6)
+    s1 = serial_seconds(IRR, 6)
+    out.update(serial_s_per_sample=s0, serial_s_per_sample_irregularity=s1, irregularity_overhead=s1 / s0 - 1)
+    for k, v in out.items():
+        print(f"{k:36s} {v:.4g}" if isinstance(v, float) else f"{k:36s} {v}")
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
