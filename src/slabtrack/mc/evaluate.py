@@ -95,12 +95,14 @@ def evaluate(config: dict, indices, root_seed: int, n_samples: int, history_indi
     k_bed_all = np.zeros((n, n_el))
     k_pad_all = np.zeros((n, n_el)) if real.pad is not None else None
     seeds = np.zeros(n, dtype=np.uint64)
+    eta_rms = np.full(n, np.nan)
     errors, histories = [], {}
     for row, i in enumerate(indices):
         seeds[row] = sample_seed(root_seed, int(i), "bed").generate_state(1, np.uint64)[0]
         try:
             k_bed, k_pad, eta = real.inputs(int(i))
             k_bed_all[row] = k_bed
+            eta_rms[row] = 0.0 if eta is None else float(np.sqrt(np.mean(np.asarray(eta[0]) ** 2)))
             if k_pad_all is not None:
                 k_pad_all[row] = k_pad
             keep = int(i) in history_indices
@@ -117,8 +119,10 @@ def evaluate(config: dict, indices, root_seed: int, n_samples: int, history_indi
         except Exception as exc:  # a failing sample is recorded, the run goes on
             errors.append(f"{type(exc).__name__}: {' '.join(str(exc).split())}")
     inputs = {"bed_stiffness": k_bed_all, "bed_stiffness_mean": k_bed_all.mean(axis=1),
-              "bed_stiffness_cov": k_bed_all.std(axis=1) / k_bed_all.mean(axis=1), "seed": seeds}
-    units = dict(SUMMARY_UNITS, bed_stiffness="N/m^2", bed_stiffness_mean="N/m^2", bed_stiffness_cov="1", seed="1")
+              "bed_stiffness_cov": k_bed_all.std(axis=1) / k_bed_all.mean(axis=1), "seed": seeds,
+              "irregularity_rms": eta_rms}
+    units = dict(SUMMARY_UNITS, bed_stiffness="N/m^2", bed_stiffness_mean="N/m^2", bed_stiffness_cov="1", seed="1",
+                 irregularity_rms="m")
     dims = {"bed_stiffness": ("element",)}
     if k_pad_all is not None:
         inputs["pad_stiffness"] = k_pad_all

@@ -23,6 +23,7 @@ import difflib
 import multiprocessing
 import os
 import socket
+import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from contextlib import contextmanager
@@ -118,7 +119,7 @@ def _process_executor(workers: int | None, preload) -> Iterator[ProcessPoolExecu
 
 
 def _check_reachable(address: str, timeout: float) -> None:
-    """Fail fast when nothing listens at a ``tcp://HOST:PORT`` scheduler address."""
+    """Fail fast when no dask scheduler answers at a ``tcp://HOST:PORT`` address."""
     parts = urlsplit(address if "://" in address else f"tcp://{address}")
     if parts.scheme != "tcp":
         return  # tls://, ucx://, inproc://: let distributed try
@@ -128,11 +129,18 @@ def _check_reachable(address: str, timeout: float) -> None:
         host, port = None, None
     if not host or not port:
         raise ConfigError("scheduler", address, "must look like tcp://HOST:PORT")
+    # A dask scheduler sends its handshake as soon as it accepts a connection; a peer that
+    # accepts but stays silent would make distributed.Client wait forever (its handshake read
+    # has no timeout), so wait for the first byte here, within the same time limit.
+    deadline = time.monotonic() + timeout
     try:
-        with socket.create_connection((host, port), timeout=timeout):
-            pass
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            sock.settimeout(max(0.01, deadline - time.monotonic()))
+            answered = sock.recv(1, socket.MSG_PEEK)
     except OSError:
-        raise ConfigError("scheduler", address, f"not reachable within {timeout:g} s") from None
+        answered = b""
+    if not answered:
+        raise ConfigError("scheduler", address, f"not reachable within {timeout:g} s")
 
 
 @contextmanager

@@ -77,16 +77,20 @@ def _is_executor_failure(exc: BaseException) -> bool:
     return killed is not None and isinstance(exc, killed)
 
 
+def _failure_text(exc: BaseException) -> str:
+    return (
+        f"executor failed ({type(exc).__name__}: {exc}); the finished chunks are stored, "
+        "run again with resume=True"
+    )
+
+
 def _collect(future, indices: np.ndarray, writer: StoreWriter) -> ChunkResult:
     """The checked result of a finished chunk; raises :class:`ExecutorFailure`."""
     try:
         result = future.result()
     except BaseException as exc:
         if _is_executor_failure(exc) or not isinstance(exc, Exception):
-            raise ExecutorFailure(
-                f"executor failed ({type(exc).__name__}: {exc}); the finished chunks are "
-                "stored, run again with resume=True"
-            ) from exc
+            raise ExecutorFailure(_failure_text(exc)) from exc
         return ChunkResult.failed(indices, f"chunk failed: {type(exc).__name__}: {exc}")
     try:
         result = check_chunk_result(result, indices)
@@ -94,8 +98,53 @@ def _collect(future, indices: np.ndarray, writer: StoreWriter) -> ChunkResult:
         return ChunkResult.failed(indices, f"chunk failed: invalid result: {exc}")
     problem = writer.schema_problem(result)
     if problem is not None:
-        return ChunkResult.failed(indices, f"chunk failed: result does not fit the store: {problem}")
+        text = f"chunk failed: result does not fit the store: {problem}"
+        return ChunkResult.failed(indices, text)
     return result
+
+
+def _run_chunks(submit, chunks: deque, limit: int, writer: StoreWriter, bar) -> None:
+    """Keep up to ``limit`` chunks in flight and store each one as soon as it finishes.
+
+    ``submit(indices)`` returns a future. When the executor breaks down, the chunks that did
+    finish are still stored before :class:`ExecutorFailure` is raised; on any exit the
+    futures still pending are cancelled.
+    """
+    in_flight: dict = {}
+    n_failed = 0
+
+    def store(future) -> None:
+        nonlocal n_failed
+        indices = in_flight.pop(future)
+        result = _collect(future, indices, writer)
+        writer.write_chunk(result)
+        failed = sum(1 for text in result.errors if text)
+        if failed:
+            n_failed += failed
+            bar.set_postfix(failed=n_failed, refresh=False)
+        bar.update(len(indices))
+
+    try:
+        while chunks or in_flight:
+            while chunks and len(in_flight) < limit:
+                indices = chunks.popleft()
+                try:
+                    in_flight[submit(indices)] = indices
+                except Exception as exc:
+                    if not _is_executor_failure(exc):
+                        raise
+                    raise ExecutorFailure(_failure_text(exc)) from exc
+            finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+            for future in finished:
+                store(future)
+    except ExecutorFailure:
+        for future in list(in_flight):
+            if future.done() and not future.cancelled() and future.exception() is None:
+                store(future)
+        raise
+    finally:
+        for future in in_flight:
+            future.cancel()
 
 
 def _check_history_indices(history_indices, n_samples: int) -> frozenset[int]:
@@ -132,8 +181,7 @@ def run_monte_carlo(
 
     Evaluate contract::
 
-        evaluate(config: dict, indices: np.ndarray[int], root_seed: int, n_samples: int,
-                 history_indices: frozenset[int]) -> ChunkResult
+        evaluate(config: dict, indices: np.ndarray[int], root_seed: int, n_samples: int, history_indices: frozenset[int]) -> ChunkResult
 
     ``evaluate`` must be a picklable top-level function (importable by module and name in
     worker processes). It computes the samples ``indices`` (int64, sorted) of the run with
@@ -248,8 +296,6 @@ def run_monte_carlo(
         chunks = deque(
             remaining[start : start + size] for start in range(0, len(remaining), size)
         )
-        in_flight: dict = {}
-        n_failed = 0
         bar = tqdm(
             total=n_samples,
             initial=n_samples - len(remaining),
@@ -258,29 +304,12 @@ def run_monte_carlo(
             disable=not (progress and sys.stderr.isatty()),
             smoothing=0.1,
         )
-        try:
-            while chunks or in_flight:
-                while chunks and len(in_flight) < limit:
-                    indices = chunks.popleft()
-                    mine = frozenset(int(i) for i in indices if int(i) in wanted)
-                    future = pool.submit(
-                        _evaluate_chunk, evaluate, config, indices, seed, n_samples, mine
-                    )
-                    in_flight[future] = indices
-                finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-                for future in finished:
-                    indices = in_flight.pop(future)
-                    result = _collect(future, indices, writer)
-                    writer.write_chunk(result)
-                    failed = sum(1 for text in result.errors if text)
-                    if failed:
-                        n_failed += failed
-                        bar.set_postfix(failed=n_failed, refresh=False)
-                    bar.update(len(indices))
-        except BaseException:
-            for future in in_flight:
-                future.cancel()
-            raise
-        finally:
-            bar.close()
+        with bar:
+
+            def submit(indices):
+                mine = frozenset(int(i) for i in indices if int(i) in wanted)
+                args = (evaluate, config, indices, seed, n_samples, mine)
+                return pool.submit(_evaluate_chunk, *args)
+
+            _run_chunks(submit, chunks, limit, writer, bar)
     return store_path

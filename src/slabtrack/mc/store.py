@@ -492,7 +492,10 @@ class StoreWriter:
                     dims = ("sample",) + result.extra_dims(name)
                     for dim, size in zip(dims[1:], values.shape[1:]):
                         if sizes.get(dim, size) != size:
-                            return f"dimension {dim!r} of {name!r} has length {size}, stored {sizes[dim]}"
+                            return (
+                                f"dimension {dim!r} of {name!r} has length {size}, "
+                                f"stored {sizes[dim]}"
+                            )
                         sizes[dim] = size
                     continue
                 if arr.attrs["role"] != role:
