@@ -198,7 +198,7 @@ def reference_simulate(cfg=None, *, irregularity=None, k_bed=None, k_pad=None, m
     cfg : config path, dict or None
         As for ``slabtrack.simulate`` (None: the paper case).
     irregularity : (grid, x0, dx), optional
-        Rail irregularity (m, positive = dip) on a uniform grid, linearly interpolated.
+        Rail irregularity (m, positive = dip) on a uniform grid, interpolated by a cubic spline.
     k_bed, k_pad : array (n_el,), optional
         Bed (k2) and pad (k1) modulus per element, overriding the configured values.
         The reference does not sample ``[random]`` or ``[irregularity]`` sections: a
@@ -257,7 +257,9 @@ def reference_simulate(cfg=None, *, irregularity=None, k_bed=None, k_pad=None, m
         grid, ex0, edx = irregularity
         grid = np.asarray(grid, float)
         xg = ex0 + edx * np.arange(grid.size)
-        eta_of = lambda x: np.interp(x, xg, grid)  # noqa: E731
+        from scipy.interpolate import CubicSpline
+
+        eta_of = CubicSpline(xg, grid)  # the model's C² interpolation of the profile
     linear = cfgr["contact"]["model"] == "linear"
 
     def loads_at(t):
@@ -281,7 +283,7 @@ def reference_simulate(cfg=None, *, irregularity=None, k_bed=None, k_pad=None, m
         zd, zdd = np.zeros(10), np.zeros(10)
         # the wheels start rolling along the irregular rail: ż_w(0) = v η'(x_w(0)), η' of the
         # piecewise-linear η as a ±1 mm central difference (as the fast path)
-        zd[veh.wheel_dofs] = speed * (eta_of(x0 + 1e-3) - eta_of(x0 - 1e-3)) / 2e-3
+        zd[veh.wheel_dofs] = speed * (eta_of(x0, 1) if irregularity is not None else 0.0)
         P = F.copy()
     Pmax = float(np.max(P))
     d0 = (P / CH) ** (2.0 / 3.0)

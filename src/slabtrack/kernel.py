@@ -163,18 +163,6 @@ def _contact(delta, CH, linear, P0, d0, klin):
 
 
 @njit(cache=True)
-def _eta_at(eta, x0, dx, x):
-    g = (x - x0) / dx
-    i = int(np.floor(g))
-    if i < 0:
-        i = 0
-    if i > eta.shape[0] - 2:
-        i = eta.shape[0] - 2
-    f = min(max(g - i, 0.0), 1.0)
-    return (1.0 - f) * eta[i] + f * eta[i + 1]
-
-
-@njit(cache=True)
 def _rail_at(u, e, N):
     b = 4 * e
     return N[0] * u[b] + N[1] * u[b + 1] + N[2] * u[b + 4] + N[3] * u[b + 5]
@@ -198,7 +186,7 @@ def run_kernel(
     x0, speed, loads, vehicle_on,
     Mv, Cv, Hv, gv, wdof,
     CH, linear, P0, d0, klin, tol, max_iter,
-    eta, eta_x0, eta_dx,
+    eta_w,
     u, v, a, z, zd, zdd, F,
     window,
     rec_every, obs_idx, obs_coef, obs_max, rec_obs, rec_F, rec_z, rec_zdd, rec_delta,
@@ -313,7 +301,7 @@ def run_kernel(
                 for j in range(nw):
                     Ctot[i2, j] = Atr[i2, j] + Hv[wdof[i2], wdof[j]]
             for j in range(nw):
-                etaw[j] = _eta_at(eta, eta_x0, eta_dx, x0[j] + speed * t)
+                etaw[j] = eta_w[step, j]
                 dfree[j] = zfree[wdof[j]] - wfree[j] - etaw[j]
             # Newton on the contact forces, from the previous step's forces
             converged = False

@@ -282,9 +282,7 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
     k_pad = np.broadcast_to(model.props.k_pad if k_pad is None else np.asarray(k_pad, float), (S, n_el))
     mesh, cfg = model.mesh, model.cfg
     n, nw = mesh.n_dof, model.n_wheels
-    if eta is None:
-        grid, ex0, edx = np.zeros((2, S)), mesh.x_left, mesh.x_right - mesh.x_left
-    else:
+    if eta is not None:
         grid, ex0, edx = eta
         grid = np.asarray(grid, float)
         grid = np.broadcast_to(grid.reshape(len(grid), -1), (len(grid), S))
@@ -315,12 +313,12 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
     out.obs_max = np.zeros((4, n_obs, S))
     kpad_node = _nodal(k_pad)[model.zone_nodes]
     kbed_node = _nodal(k_bed)[model.zone_nodes]
-    xg = ex0 + edx * np.arange(len(grid))
     window = 0
+    x_steps = model.wheel_positions(model.dt * np.arange(model.n_steps + 1))
     mass_factor = _factor(model.M)
     for s in range(S):
-        eta_s = np.ascontiguousarray(grid[:, s])
-        eta0 = np.interp(model.x0, xg, eta_s)
+        eta_w, slope0 = _irregularity_at_wheels(eta, None if eta is None else grid[:, s], x_steps)
+        eta0 = eta_w[0]
         u, z, F = static_solution(model, k_bed[s], k_pad[s], eta0, tol)
         cb = _factor(_stiffness(model, k_bed[s], k_pad[s]) + a1 * model.C + a0 * model.M)
         Fw, Bw, dinv = kernel.factor_arrays(cb)
@@ -337,8 +335,7 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
         v, a = convected_start(model, u, mass_factor)
         zd, zdd = np.zeros(nv), np.zeros(nv)
         if nv:  # wheels start rolling on the irregular rail: ż_w = v η'(x_w)
-            slope = (np.interp(model.x0 + 1e-3, xg, eta_s) - np.interp(model.x0 - 1e-3, xg, eta_s)) / 2e-3
-            zd[model.vehicle.wheel_dofs] = model.speed * slope
+            zd[model.vehicle.wheel_dofs] = model.speed * slope0
         rec = [np.ascontiguousarray(x[..., s]) for x in (out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta)]
         env_max = np.ascontiguousarray(out.env_max[..., s])
         env_min = np.ascontiguousarray(out.env_min[..., s])
@@ -356,7 +353,7 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
             model.x0, model.speed, P.astype(float), model.vehicle is not None,
             Mv, Cv, Hv, gv, wdof,
             model.CH, linear, P0, d0, klin, tol, cfg["contact"]["max_iterations"],
-            eta_s, float(ex0), float(edx),
+            eta_w,
             u, v, a, z, zd, zdd, F, window,
             rec_every, model.obs_idx, model.obs_coef, obs_max, *rec,
             model.zone_nodes.astype(np.int64), model.props.rail_EI, model.props.slab_EI,
@@ -371,6 +368,22 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
         out.obs_max[..., s] = obs_max
         out.status[s], out.fail_step[s], out.fail_wheel[s], out.n_iter_max[s] = out_int
     return out
+
+
+def _irregularity_at_wheels(eta, column, x_steps):
+    """η at every wheel and time step (n_steps + 1, nw) and dη/dx at the start positions.
+
+    The profile on its uniform grid is interpolated by a C² cubic spline, so the wheel path has
+    continuous slope and curvature: a piecewise-linear profile would kick the stiff Hertz
+    spring at every grid point (velocity jumps v Δη'), a spurious force many times the real one.
+    """
+    if eta is None:
+        return np.zeros(x_steps.shape), np.zeros(x_steps.shape[1])
+    from scipy.interpolate import CubicSpline
+
+    _, x0, dx = eta
+    spline = CubicSpline(x0 + dx * np.arange(column.size), column)
+    return np.ascontiguousarray(spline(x_steps)), spline(x_steps[0], 1)
 
 
 def convected_start(model: Model, u: np.ndarray, mass_factor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
