@@ -5,7 +5,7 @@ cost of adding a random rail irregularity (German low interference, 1–80 m).
     .venv/bin/python benchmarks/bench_mc.py [-n 16] [--json benchmarks/results/mc.json]
 
 Prints samples/s for each case; serial per-sample times with and without irregularity are
-measured in the same process, so their ratio is robust to the machine's load.
+measured interleaved in the same process (best of 4), so their ratio is robust to the load.
 """
 
 from __future__ import annotations
@@ -36,12 +36,18 @@ def throughput(cfg, n, workers, executor="processes"):
         shutil.rmtree(tmp)
 
 
-def serial_seconds(cfg, n):
-    cfg = slabtrack.load_config(cfg)
-    evaluate(cfg, [0], 0, n, frozenset())  # JIT and model warm-up
-    t = time.perf_counter()
-    evaluate(cfg, list(range(1, n)), 0, n, frozenset())
-    return (time.perf_counter() - t) / (n - 1)
+def serial_seconds(reps=4):
+    """Per-sample seconds without and with irregularity, runs interleaved (min over reps)."""
+    cfgs = [slabtrack.load_config(BASE), slabtrack.load_config(IRR)]
+    for c in cfgs:
+        evaluate(c, [0], 0, 2 * reps + 2, frozenset())  # JIT and model warm-up
+    best = [float("inf"), float("inf")]
+    for r in range(reps):
+        for k, c in enumerate(cfgs):
+            t = time.perf_counter()
+            evaluate(c, [r + 1], 0, 2 * reps + 2, frozenset())
+            best[k] = min(best[k], time.perf_counter() - t)
+    return best
 
 
 def main():
@@ -55,8 +61,7 @@ def main():
     out["samples_per_s_1_worker"] = throughput(cfg, args.n, 1)
     out["samples_per_s_2_workers"] = throughput(cfg, args.n, 2)
     out["samples_per_s_default"] = throughput(cfg, args.n, None)
-    s0 = serial_seconds(BASE, 6)
-    s1 = serial_seconds(IRR, 6)
+    s0, s1 = serial_seconds()
     out.update(serial_s_per_sample=s0, serial_s_per_sample_irregularity=s1, irregularity_overhead=s1 / s0 - 1)
     for k, v in out.items():
         print(f"{k:36s} {v:.4g}" if isinstance(v, float) else f"{k:36s} {v}")
