@@ -240,6 +240,17 @@ def _vehicle_span(cfg: dict) -> float:
     return 2.0 * (p.half_bogie_spacing + p.half_wheelbase)
 
 
+def read_toml(path, key: str) -> dict:
+    """Parse a TOML file; a missing file or bad TOML is a ConfigError under ``key``."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(key, str(path), "file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(key, str(path), f"not valid TOML ({exc})") from None
+
+
 def load_config(source: str | Path | dict | None = None) -> dict:
     """Read, validate and resolve a configuration.
 
@@ -259,13 +270,7 @@ def load_config(source: str | Path | dict | None = None) -> dict:
     elif isinstance(source, dict):
         raw = source
     else:
-        path = Path(source)
-        try:
-            raw = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError("config", str(path), "file not found") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError("config", str(path), f"not valid TOML ({exc})") from None
+        raw = read_toml(source, "config")
     cfg = _resolve(raw, SCHEMA, "")
     _check_consistency(cfg)
     if "random" in raw:

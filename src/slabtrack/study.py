@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .config import PRESET_NAMES, SCHEMA, Field, config_to_json, flatten, load_config, preset_text
+from .config import PRESET_NAMES, SCHEMA, Field, config_to_json, flatten, load_config, preset_text, read_toml
 from .errors import ConfigError
 
 __all__ = ["Study", "load_study", "run_study", "open_study", "STUDY_PRESETS", "DIM_NAMES"]
@@ -126,14 +126,8 @@ def load_study(source) -> Study:
     elif str(source) in STUDY_PRESETS:
         raw = tomllib.loads(preset_text(str(source)))
     else:
-        path = Path(source)
-        base_dir = path.parent
-        try:
-            raw = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError("study", str(path), "file not found") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError("study", str(path), f"not valid TOML ({exc})") from None
+        base_dir = Path(source).parent
+        raw = read_toml(source, "study")
     st = raw.get("study")
     if not isinstance(st, dict):
         raise ConfigError("study", st, "a study file needs a [study] table")
@@ -148,7 +142,7 @@ def load_study(source) -> Study:
         p = base_dir / str(base_name)
         if not p.exists():
             raise ConfigError("study.base", base_name, f"neither a preset ({', '.join(PRESET_NAMES)}) nor a file")
-        base = tomllib.loads(p.read_text())
+        base = read_toml(p, "study.base")
     base = _merge(base, raw.get("base", {}))
     resolved = load_config(base)
     grid = st.get("grid", {})
