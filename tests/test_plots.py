@@ -103,3 +103,17 @@ def test_no_pyplot_figures_are_left_open():
         plots.plot_histogram(np.arange(50.0) + 1, name="x", units="m")
         plots.plot_convergence(np.arange(50.0) + 1, name="x", units="m")
     assert len(plt.get_fignums()) == before
+
+
+def test_run_figures_irregularity_psd_and_contact_force(tmp_path):
+    import slabtrack
+    from slabtrack.plots import plot_contact_force, plot_irregularity
+
+    cfg = {"track": {"length": 10.0, "extension": 15.0}, "solver": {"dt": 2e-4},
+           "irregularity": {"spectrum": "german_low", "wavelength_min": 1.0, "wavelength_max": 20.0}}
+    ds = slabtrack.simulate(cfg)
+    fig = plot_irregularity(ds, tmp_path / "irr.png", spectrum="german_low", band=(1.0, 20.0))
+    assert "[m²/(rad/m)]" in fig.axes[1].get_ylabel() and len(fig.axes[1].lines) == 2
+    fig = plot_contact_force(ds, tmp_path / "f.png")
+    assert "[kN]" in fig.axes[0].get_ylabel() and len(fig.axes[0].lines) == 5
+    assert (tmp_path / "irr.png").stat().st_size > 1000 and (tmp_path / "f.png").stat().st_size > 1000

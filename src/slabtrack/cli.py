@@ -73,11 +73,27 @@ def run(config, output, plot):
     cfg = load_config(config)
     ds = simulate(cfg)
     _atomic_write(Path(output), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+    written = [output]
     if plot:
-        from .plots import plot_run
+        from .plots import plot_contact_force, plot_irregularity, plot_run
 
-        _atomic_write(Path(plot), lambda tmp: plot_run(ds, tmp))
-    click.echo(f"wrote {output}" + (f" and {plot}" if plot else ""))
+        plot = Path(plot)
+        figures = [(plot, plot_run), (plot.with_name(plot.stem + "_contact_force.png"), plot_contact_force)]
+        if "irregularity" in ds:
+            irr = cfg.get("irregularity", {})
+            name = irr.get("spectrum")
+            band = (irr.get("wavelength_min"), irr.get("wavelength_max")) if name not in (None, "none", "table") else None
+            spectrum = name if band is not None else None
+            if band is not None and None in band:
+                from .irregularity import DEFAULT_BANDS
+
+                band = DEFAULT_BANDS[name]
+            figures.append((plot.with_name(plot.stem + "_irregularity.png"),
+                            lambda d, p: plot_irregularity(d, p, spectrum=spectrum, band=band)))
+        for path, fn in figures:
+            _atomic_write(path, lambda tmp, fn=fn: fn(ds, tmp))
+            written.append(str(path))
+    click.echo("wrote " + ", ".join(map(str, written)))
     click.echo(f"max rail deflection at x = {float(ds.x_obs[0]):g} m: {float(ds.rail_displacement[:, 0].max()) * 1e3:.4f} mm; "
                f"max slab deflection: {float(ds.slab_displacement[:, 0].max()) * 1e3:.4f} mm")
 

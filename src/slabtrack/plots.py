@@ -19,7 +19,7 @@ import numpy as np
 
 from .stats import fit_distributions, running_convergence
 
-__all__ = ["plot_histogram", "plot_convergence", "plot_all", "plot_run"]
+__all__ = ["plot_histogram", "plot_convergence", "plot_all", "plot_run", "plot_irregularity", "plot_contact_force"]
 
 
 def _new_figure(figsize=(6.4, 4.4), nrows=1, sharex=False):
@@ -263,5 +263,60 @@ def plot_run(ds, path=None):
     ax2.set_xlabel("time [s]")
     ax2.set_ylabel("contact force [kN]")
     ax2.legend(ncol=4, fontsize="small")
+    _save(fig, path)
+    return fig
+
+
+def plot_irregularity(ds, path=None, spectrum=None, band=None):
+    """Rail irregularity of a run: the profile along the track and its PSD against the target.
+
+    ``ds`` is a ``simulate`` Dataset with an ``irregularity`` variable; ``spectrum`` (a name in
+    ``irregularity.SPECTRA`` or a callable S(Ω)) and ``band`` (λ_min, λ_max) draw the target.
+    The PSD is Welch's estimate converted to the one-sided S(Ω) convention (m²/(rad/m)).
+    """
+    from scipy.signal import welch
+
+    from .irregularity import SPECTRA
+
+    fig, (ax1, ax2) = _new_figure(figsize=(7.0, 6.5), nrows=2)
+    x = ds["x_irregularity"].values
+    eta = ds["irregularity"].values
+    ax1.plot(x, eta * 1e3, lw=0.8)
+    ax1.set_xlabel("x [m]")
+    ax1.set_ylabel("irregularity η [mm] (dip positive)")
+    dx = float(x[1] - x[0])
+    f, S_f = welch(eta - eta.mean(), fs=1.0 / dx, nperseg=min(len(eta), 4096))
+    omega, S_omega = 2 * np.pi * f[1:], S_f[1:] / (2 * np.pi)
+    if band is not None:  # show the band (and a little beyond), not the empty spectrum above it
+        keep = omega <= 1.3 * 2 * np.pi / band[0]
+        omega, S_omega = omega[keep], S_omega[keep]
+    ax2.loglog(omega, S_omega, label="sample (Welch)")
+    if spectrum is not None:
+        psd = SPECTRA[spectrum] if isinstance(spectrum, str) else spectrum
+        lo, hi = band if band is not None else (omega[0], omega[-1])
+        w = np.logspace(np.log10(2 * np.pi / hi), np.log10(2 * np.pi / lo), 200) if band is not None else omega
+        ax2.loglog(w, psd(w), "k--", label="target")
+    ax2.set_xlabel("spatial frequency Ω [rad/m]")
+    ax2.set_ylabel("PSD S(Ω) [m²/(rad/m)]")
+    ax2.legend()
+    _save(fig, path)
+    return fig
+
+
+def plot_contact_force(ds, path=None):
+    """Wheel–rail contact force of every wheel against its position over the measured zone."""
+    import json
+
+    cfg = json.loads(ds.attrs["config"])
+    zone = (0.0, cfg["track"]["length"])
+    fig, (ax,) = _new_figure(figsize=(7.0, 4.0))
+    for w in ds["wheel"].values:
+        x = ds["wheel_position"].sel(wheel=w).values
+        on = (x >= zone[0]) & (x <= zone[1])
+        ax.plot(x[on], ds["contact_force"].sel(wheel=w).values[on] / 1e3, lw=0.8, label=f"wheel {int(w)}")
+    ax.axhline(ds.attrs["static_wheel_load_N"] / 1e3, color="k", ls=":", lw=0.8, label="static load")
+    ax.set_xlabel("wheel position x [m]")
+    ax.set_ylabel("contact force [kN]")
+    ax.legend(ncol=3, fontsize="small")
     _save(fig, path)
     return fig
