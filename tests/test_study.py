@@ -91,3 +91,37 @@ def test_not_a_study_store_is_refused(tmp_path):
     with pytest.raises(ConfigError, match="not a slabtrack study store"):
         run_study(load_study(tiny()), tmp_path / "x", executor="serial", progress=False, force=True)
     assert (tmp_path / "x" / "file.txt").read_text() == "mine"
+
+
+def test_tiny_pipeline_end_to_end_via_cli(tmp_path):
+    """2 × 2 × 2 grid, few samples, short track: study → store → report (HTML, Markdown, CSV)."""
+    import tomllib
+
+    from click.testing import CliRunner
+
+    from slabtrack.cli import main
+
+    base = tmp_path / "base.toml"
+    base.write_text(
+        "[track]\nlength = 4.0\nextension = 3.0\nelement_length = 0.5\n"
+        "[vehicle]\ntype = \"moving_load\"\nclearance = 0.5\n[solver]\ndt = 5e-4\n"
+        "[random]\nmodel = \"iid\"\nparameterisation = \"paper\"\n")
+    study = tmp_path / "study.toml"
+    study.write_text(
+        "[study]\nbase = \"base.toml\"\nn_samples = 4\nseed = 2\n[study.grid]\n"
+        "\"track.slab.thickness\" = [0.2, 0.4]\n\"random.cov\" = [0.1, 0.3]\n\"vehicle.speed\" = [\"50 km/h\", \"120 km/h\"]\n")
+    r = CliRunner()
+    res = r.invoke(main, ["study", str(study), "--store", str(tmp_path / "s.zarr"), "--executor", "serial", "--no-progress"])
+    assert res.exit_code == 0, res.output
+    res = r.invoke(main, ["report", str(tmp_path / "s.zarr"), "-o", str(tmp_path / "r.html")])
+    assert res.exit_code == 0, res.output
+    html = (tmp_path / "r.html").read_text()
+    assert "findings" in html.lower() and html.count("<img") >= 4 and "data:image/png;base64," in html
+    assert (tmp_path / "r_cov.csv").exists() and (tmp_path / "r_table4.csv").exists()
+    res = r.invoke(main, ["report", str(tmp_path / "s.zarr"), "-o", str(tmp_path / "r.md"), "--format", "md"])
+    assert res.exit_code == 0 and (tmp_path / "r.md").exists()
+    # a sweep key that does not exist is a one-line error, exit 2
+    bad = tmp_path / "bad.toml"
+    bad.write_text(study.read_text().replace("random.cov", "random.cvo"))
+    res = r.invoke(main, ["study", str(bad), "--store", str(tmp_path / "b.zarr"), "--executor", "serial"])
+    assert res.exit_code == 2 and "random.cvo" in res.output and not (tmp_path / "b.zarr").exists()
