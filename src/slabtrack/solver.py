@@ -137,6 +137,8 @@ def build_model(config) -> Model:
     speed, dt = veh["speed"], sol["dt"]
     n_steps = int(math.ceil((stop - start) / (speed * dt) - 1e-9))
     CH = cfg["contact"]["coefficient"] or hertz_coefficient(radius, cfg["contact"]["profile"])
+    if vehicle is not None and not veh["single_rail"] and cfg["contact"]["coefficient"] is None:
+        CH *= 2.0  # whole-track model: the two wheels of an axle act in parallel
     obs_x = np.asarray(cfg["output"]["observation_points"], dtype=float)
     quantities = [(0, "w"), (2, "w"), (0, "M"), (2, "M")]
     obs_idx, obs_coef = _operators(mesh, props, obs_x, quantities)
