@@ -125,3 +125,31 @@ def test_tiny_pipeline_end_to_end_via_cli(tmp_path):
     bad.write_text(study.read_text().replace("random.cov", "random.cvo"))
     res = r.invoke(main, ["study", str(bad), "--store", str(tmp_path / "b.zarr"), "--executor", "serial"])
     assert res.exit_code == 2 and "random.cvo" in res.output and not (tmp_path / "b.zarr").exists()
+
+
+def test_open_and_report_a_partly_written_study(tmp_path):
+    """Cells that have not written a chunk yet hold no variables: open_study fills NaN there and
+    the report lists what is missing."""
+    from slabtrack.mc.evaluate import evaluate
+    from slabtrack.mc.store import StoreWriter, create_store
+    from slabtrack.report import build_report
+    from slabtrack.study import _cell_path
+
+    s = load_study(tiny(n=2))
+    store = tmp_path / "st.zarr"
+    run_study(s, store, executor="serial", progress=False)
+    # rebuild the store with only the first cell written
+    import shutil
+    shutil.rmtree(store / "cells")
+    cells = list(s.cells())
+    for idx, _, cfg in cells:
+        create_store(_cell_path(store, idx), cfg, s.n_samples, s.seed)
+    idx0, _, cfg0 = cells[0]
+    StoreWriter(_cell_path(store, idx0)).write_chunk(evaluate(cfg0, np.arange(2), s.seed, s.n_samples, frozenset()))
+    ds = open_study(store)
+    assert int(ds["done"].sum()) == 2
+    w = ds["max_rail_displacement"].values
+    assert np.isfinite(w[idx0]).all() and np.isnan(w).sum() == w.size - 2
+    rep = build_report(ds, tmp_path / "r.html")
+    assert len(rep.missing) == len(cells) - 1
+    assert "missing" in (tmp_path / "r.html").read_text().lower()

@@ -290,17 +290,25 @@ def open_study(path) -> xr.Dataset:
             parts[idx] = open_store(p)
     if not parts:
         raise ConfigError("store", str(path), "has no cells yet")
+    # cells that have not written a chunk yet hold only done/error: take each variable from
+    # the cells that have it, NaN (False, "") elsewhere
     first = next(iter(parts.values()))
     n = first.sizes["sample"]
-    names = [k for k, v in first.data_vars.items() if v.dims == ("sample",)]
+    source = {}
+    for ds in parts.values():
+        for k, v in ds.data_vars.items():
+            if v.dims == ("sample",) and k not in source:
+                source[k] = v
     data = {}
-    for name in names:
-        dtype = first[name].dtype
-        fill = False if dtype == bool else ("" if dtype.kind in "OUS" else np.nan)
-        arr = np.full(shape + (n,), fill, dtype=object if dtype.kind in "OUS" else (bool if dtype == bool else float))
+    for name, ref in source.items():
+        dtype = ref.dtype
+        text = dtype.kind in "OUST"
+        fill = False if dtype == bool else ("" if text else np.nan)
+        arr = np.full(shape + (n,), fill, dtype=object if text else (bool if dtype == bool else float))
         for idx, ds in parts.items():
-            arr[idx] = ds[name].values
-        data[name] = (tuple(dims) + ("sample",), arr.astype(str) if dtype.kind in "OUS" else arr, dict(first[name].attrs))
+            if name in ds:
+                arr[idx] = ds[name].values
+        data[name] = (tuple(dims) + ("sample",), arr.astype(str) if text else arr, dict(ref.attrs))
     ds = xr.Dataset(data, coords={d: (d, np.asarray(c), {"units": u}) for d, c, u in zip(dims, coords, units)})
     ds = ds.assign_coords(sample=np.arange(n))
     if "done" not in ds:
