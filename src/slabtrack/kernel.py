@@ -168,14 +168,6 @@ def _rail_at(u, e, N):
     return N[0] * u[b] + N[1] * u[b + 1] + N[2] * u[b + 4] + N[3] * u[b + 5]
 
 
-@njit(cache=True, inline="always")
-def _extremes(env_max, env_min, q, k, value):
-    if value > env_max[q, k]:
-        env_max[q, k] = value
-    if value < env_min[q, k]:
-        env_min[q, k] = value
-
-
 @njit(cache=True)
 def _node_moment(u, b, node, last, h, EI):
     """M = -EI w'' at a node (DOF b = its w): mean of the two adjacent elements' end values,
@@ -398,7 +390,8 @@ def run_kernel(
                 summ[S_ACC_MAX] = max(summ[S_ACC_MAX], abs(zdd[0]))
                 summ[S_ACC_SQ] += zdd[0] * zdd[0]
                 summ[S_ACC_COUNT] += 1.0
-        # envelopes over the measured zone
+        # envelopes over the measured zone (written out: a helper function here, even inlined,
+        # made the whole step twice as slow with numba 0.68)
         for kz in range(nz):
             node = zone_nodes[kz]
             b = 4 * node
@@ -408,12 +401,30 @@ def run_kernel(
             ms = _node_moment(u, b + 2, node, nn_last, h, EIs)
             padf = kpad_node[kz] * (wr_ - ws_) + c1 * (v[b] - v[b + 2])
             bedf = kbed_node[kz] * ws_ + c2 * v[b + 2]
-            _extremes(env_max, env_min, 0, kz, wr_)
-            _extremes(env_max, env_min, 1, kz, ws_)
-            _extremes(env_max, env_min, 2, kz, mr)
-            _extremes(env_max, env_min, 3, kz, ms)
-            _extremes(env_max, env_min, 4, kz, padf)
-            _extremes(env_max, env_min, 5, kz, bedf)
+            if wr_ > env_max[0, kz]:
+                env_max[0, kz] = wr_
+            if wr_ < env_min[0, kz]:
+                env_min[0, kz] = wr_
+            if ws_ > env_max[1, kz]:
+                env_max[1, kz] = ws_
+            if ws_ < env_min[1, kz]:
+                env_min[1, kz] = ws_
+            if mr > env_max[2, kz]:
+                env_max[2, kz] = mr
+            if mr < env_min[2, kz]:
+                env_min[2, kz] = mr
+            if ms > env_max[3, kz]:
+                env_max[3, kz] = ms
+            if ms < env_min[3, kz]:
+                env_min[3, kz] = ms
+            if padf > env_max[4, kz]:
+                env_max[4, kz] = padf
+            if padf < env_min[4, kz]:
+                env_min[4, kz] = padf
+            if bedf > env_max[5, kz]:
+                env_max[5, kz] = bedf
+            if bedf < env_min[5, kz]:
+                env_min[5, kz] = bedf
         for o in range(obs_idx.shape[0]):
             for qn in range(obs_idx.shape[1]):
                 acc = 0.0
