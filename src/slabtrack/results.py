@@ -94,12 +94,14 @@ def to_dataset(batch, s: int = 0) -> xr.Dataset:
     wheel = np.arange(1, nw + 1)
     zone_x = model.mesh.nodes[model.zone_nodes]
     obs = batch.rec_obs[..., s]
-    ds = xr.Dataset(coords={
+    coords = {
         "time": ("time", times, {"units": "s", "long_name": "time"}),
         "wheel": ("wheel", wheel, {"long_name": "wheel or load number, 1 = leading"}),
         "x_obs": ("x_obs", model.obs_x, {"units": "m", "long_name": "observation point (track coordinate)"}),
         "x": ("x", zone_x, {"units": "m", "long_name": "node position in the measured zone"}),
-    })
+        "element_centre": ("element", model.mesh.centres, {"units": "m"}),
+    }
+    data = {}  # collected first, then one Dataset: adding variables one by one re-aligns each time
     hist = {
         "rail_displacement": (0, "m", "rail deflection, positive downward"),
         "slab_displacement": (1, "m", "slab deflection, positive downward"),
@@ -107,33 +109,34 @@ def to_dataset(batch, s: int = 0) -> xr.Dataset:
         "slab_moment": (3, "N m", "slab bending moment M = -EI w'' (sagging positive)"),
     }
     for name, (qn, unit, long) in hist.items():
-        ds[name] = (("time", "x_obs"), obs[:, qn, :], {"units": unit, "long_name": long})
-    ds["contact_force"] = (("time", "wheel"), batch.rec_F[:, :, s],
-                           {"units": "N", "long_name": "wheel–rail contact force (moving load for moving_load)"})
-    ds["wheel_position"] = (("time", "wheel"), model.wheel_positions(times),
-                            {"units": "m", "long_name": "wheel position on the track coordinate"})
+        data[name] = (("time", "x_obs"), obs[:, qn, :], {"units": unit, "long_name": long})
+    data["contact_force"] = (("time", "wheel"), batch.rec_F[:, :, s],
+                             {"units": "N", "long_name": "wheel–rail contact force (moving load for moving_load)"})
+    data["wheel_position"] = (("time", "wheel"), model.wheel_positions(times),
+                              {"units": "m", "long_name": "wheel position on the track coordinate"})
     if model.vehicle is not None:
-        ds = ds.assign_coords(vehicle_dof=("vehicle_dof", list(TenDofVehicle.dof_names)))
-        ds["vehicle_dof_units"] = ("vehicle_dof", list(TenDofVehicle.dof_units))
-        ds["vehicle_displacement"] = (("time", "vehicle_dof"), batch.rec_z[:, :, s],
-                                      {"units": "m or rad (see vehicle_dof_units)", "long_name": "vehicle DOFs, downward / nose-down positive"})
-        ds["vehicle_acceleration"] = (("time", "vehicle_dof"), batch.rec_zdd[:, :, s],
-                                      {"units": "m/s^2 or rad/s^2 (see vehicle_dof_units)"})
-        ds["car_body_acceleration"] = ("time", batch.rec_zdd[:, 0, s],
-                                       {"units": "m/s^2", "long_name": "car-body vertical acceleration, downward positive"})
-        ds["contact_compression"] = (("time", "wheel"), batch.rec_delta[:, :, s],
-                                     {"units": "m", "long_name": "Hertz compression δ (≤ 0: contact lost)"})
-        ds["contact_compression"][0] = (batch.static_F[:, s] / model.CH) ** (2 / 3)
+        coords["vehicle_dof"] = ("vehicle_dof", list(TenDofVehicle.dof_names))
+        data["vehicle_dof_units"] = ("vehicle_dof", list(TenDofVehicle.dof_units))
+        data["vehicle_displacement"] = (("time", "vehicle_dof"), batch.rec_z[:, :, s],
+                                        {"units": "m or rad (see vehicle_dof_units)", "long_name": "vehicle DOFs, downward / nose-down positive"})
+        data["vehicle_acceleration"] = (("time", "vehicle_dof"), batch.rec_zdd[:, :, s],
+                                        {"units": "m/s^2 or rad/s^2 (see vehicle_dof_units)"})
+        data["car_body_acceleration"] = ("time", batch.rec_zdd[:, 0, s],
+                                         {"units": "m/s^2", "long_name": "car-body vertical acceleration, downward positive"})
+        delta = batch.rec_delta[:, :, s].copy()
+        delta[0] = (batch.static_F[:, s] / model.CH) ** (2 / 3)
+        data["contact_compression"] = (("time", "wheel"), delta,
+                                       {"units": "m", "long_name": "Hertz compression δ (≤ 0: contact lost)"})
     env = {
         "rail_displacement": (kernel.E_RAIL_W, "m"), "slab_displacement": (kernel.E_SLAB_W, "m"),
         "rail_moment": (kernel.E_RAIL_M, "N m"), "slab_moment": (kernel.E_SLAB_M, "N m"),
         "pad_force": (kernel.E_PAD_F, "N/m"), "bed_force": (kernel.E_BED_F, "N/m"),
     }
     for name, (q, unit) in env.items():
-        ds[f"{name}_max"] = ("x", batch.env_max[q, :, s], {"units": unit, "long_name": f"max over time of {name.replace('_', ' ')}"})
-        ds[f"{name}_min"] = ("x", batch.env_min[q, :, s], {"units": unit, "long_name": f"min over time of {name.replace('_', ' ')}"})
-    ds["bed_stiffness"] = (("element",), model_bed(batch, s), {"units": "N/m^2", "long_name": "track-bed modulus per element"})
-    ds = ds.assign_coords(element_centre=("element", model.mesh.centres, {"units": "m"}))
+        data[f"{name}_max"] = ("x", batch.env_max[q, :, s], {"units": unit, "long_name": f"max over time of {name.replace('_', ' ')}"})
+        data[f"{name}_min"] = ("x", batch.env_min[q, :, s], {"units": unit, "long_name": f"min over time of {name.replace('_', ' ')}"})
+    data["bed_stiffness"] = (("element",), model_bed(batch, s), {"units": "N/m^2", "long_name": "track-bed modulus per element"})
+    ds = xr.Dataset(data, coords=coords)
     summ = summaries(batch)
     ds.attrs.update({
         "title": "slabtrack vehicle–slab-track simulation",
