@@ -71,3 +71,17 @@ def test_paper_parameterisation_truncated_normal_realised_moments():
     assert spec.target_mean == pytest.approx(2.01e7), "paper Eq. 6: mean = 1.005e7 / 0.5"
     m, s = realised_moments(spec)
     assert m / spec.target_mean > 1.02 and s / m < 0.47, "truncation raises the mean, lowers the CoV (physics.md §6.4)"
+
+
+def test_mc_cli_reports_realised_truncated_moments(tmp_path):
+    toml = tmp_path / "c.toml"
+    toml.write_text(
+        "[track]\nlength = 6.0\nextension = 4.0\nelement_length = 0.5\n"
+        "[vehicle]\ntype = \"moving_load\"\nspeed = 10.0\nclearance = 1.0\n[solver]\ndt = 5e-4\n"
+        "[random]\nmodel = \"iid\"\ncov = 0.5\n")
+    res = CliRunner().invoke(main, ["mc", str(toml), "-n", "2", "--store", str(tmp_path / "s.zarr"), "--executor", "serial", "--no-progress"])
+    assert res.exit_code == 0, res.output
+    line = res.output.splitlines()[0]
+    assert "target mean 2.01e+07" in line and "realised mean 2.06" in line, line
+    res = CliRunner().invoke(main, ["stats", str(tmp_path / "s.zarr")])
+    assert "bed_stiffness_cov" in res.output

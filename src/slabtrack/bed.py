@@ -38,7 +38,7 @@ from .errors import ConfigError
 from .seeding import STREAMS, sample_rng
 from .units import to_si
 
-__all__ = ["StiffnessSpec", "StiffnessSampler", "realised_moments", "correlation", "sample_array"]
+__all__ = ["StiffnessSpec", "StiffnessSampler", "realised_moments", "correlation", "sample_array", "describe_spec"]
 
 CHOICES = {
     "model": ("variable", "iid", "field"),
@@ -437,3 +437,11 @@ def sample_array(spec: StiffnessSpec, edges, indices, root_seed: int, n_samples:
     """Stack ``StiffnessSampler(...).sample(i)`` for i in ``indices``: shape (len(indices), n_elements)."""
     sampler = StiffnessSampler(spec, edges, n_samples, root_seed, stream)
     return np.stack([sampler.sample(i) for i in indices]) if len(indices) else np.empty((0, sampler.n_elements))
+
+
+def describe_spec(spec: StiffnessSpec, name: str = "bed stiffness") -> str:
+    """One line: target and realised (after truncation) mean and CoV of the marginal."""
+    m, sd = realised_moments(spec)
+    return (f"{name}: {spec.model} {spec.distribution} ({spec.parameterisation}), target mean "
+            f"{spec.target_mean:.4g} N/m^2, CoV {spec.cov:.3g}; realised mean {m:.4g} N/m^2, CoV {sd / m:.3g}")
+

@@ -146,6 +146,13 @@ def mc(config, n, store, executor, workers, scheduler, seed, chunk_size, keep, r
     from .mc.evaluate import evaluate
 
     cfg = load_config(config)
+    if "random" in cfg:
+        from .bed import StiffnessSpec, describe_spec
+
+        rnd = cfg["random"]
+        click.echo(describe_spec(StiffnessSpec.from_dict({k: v for k, v in rnd.items() if k != "pad"})))
+        if rnd.get("pad"):
+            click.echo(describe_spec(StiffnessSpec.from_dict(rnd["pad"]), "pad stiffness"))
     path = run_monte_carlo(cfg, n, store, evaluate=evaluate, executor=executor, workers=workers,
                            scheduler=scheduler, seed=seed, chunk_size=chunk_size, history_indices=tuple(keep),
                            resume=resume, force=force, progress=not no_progress)
@@ -234,7 +241,8 @@ def _summary_view(ds):
     """The per-sample scalar summaries of a store, failed samples marked."""
     from .results import SUMMARY_UNITS
 
-    names = [k for k in SUMMARY_UNITS if k in ds and ds[k].dims == ("sample",)]
+    inputs = ("bed_stiffness_mean", "bed_stiffness_cov", "irregularity_rms")
+    names = [k for k in (*SUMMARY_UNITS, *inputs) if k in ds and ds[k].dims == ("sample",)]
     view = ds[names]
     if "error" in ds:
         view["failed"] = ds["error"].astype(str) != ""
