@@ -105,3 +105,18 @@ def test_hertz_coefficient_conical_matches_table(R, CH):
 
 def test_hertz_static_compression_95um_at_80kN():
     assert static_compression(80e3, hertz_coefficient(0.46)) == pytest.approx(95.3e-6, rel=2e-3)
+
+
+def test_kernel_nodal_moments_equal_the_documented_recovery():
+    """Envelope moments (closed form in the kernel) = −EI w'' from the shape functions, mean of
+    the two adjacent elements at interior nodes, the one element at the mesh ends."""
+    from slabtrack.solver import _point_operator
+
+    model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load", "clearance": 0.5}})
+    u = np.random.default_rng(3).normal(size=model.mesh.n_dof)
+    last = model.mesh.n_nodes - 1
+    for node in (0, 1, 7, last):
+        for beam, EI in ((0, model.props.rail_EI), (2, model.props.slab_EI)):
+            idx, coef = _point_operator(model.mesh, float(model.mesh.nodes[node]), beam, "M", EI)
+            got = kernel._node_moment(u, 4 * node + beam, node, last, model.mesh.element_length, EI)
+            assert got == pytest.approx(coef @ u[idx], rel=1e-12), (node, beam)

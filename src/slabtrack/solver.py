@@ -45,8 +45,6 @@ class Model:
     obs_idx: np.ndarray
     obs_coef: np.ndarray
     zone_nodes: np.ndarray
-    env_idx: np.ndarray
-    env_coef: np.ndarray
 
     @property
     def n_wheels(self) -> int:
@@ -143,10 +141,9 @@ def build_model(config) -> Model:
     quantities = [(0, "w"), (2, "w"), (0, "M"), (2, "M")]
     obs_idx, obs_coef = _operators(mesh, props, obs_x, quantities)
     zone_nodes = mesh.zone_nodes()
-    env_idx, env_coef = _operators(mesh, props, mesh.nodes[zone_nodes], [(0, "M"), (2, "M")])
     coef = newmark_coefficients(dt, sol["beta"], sol["gamma"])
     return Model(cfg, mesh, props, M, C, vehicle, loads, start + rel, speed, dt, n_steps, coef, CH,
-                 obs_x, obs_idx, obs_coef, zone_nodes, env_idx, env_coef)
+                 obs_x, obs_idx, obs_coef, zone_nodes)
 
 
 def _stiffness(model: Model, k_bed: np.ndarray, k_pad: np.ndarray) -> np.ndarray:
