@@ -58,6 +58,10 @@ def _atomic_write(path: Path, write) -> None:
 @click.version_option(package_name="slabtrack")
 def main():
     """slabtrack: vertical vehicle–slab-track interaction with random track-bed stiffness."""
+    import warnings
+
+    warnings.simplefilter("once")
+    warnings.formatwarning = lambda message, category, *args, **kw: f"warning: {message}\n"
 
 
 @main.command()
