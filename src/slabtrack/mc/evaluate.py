@@ -31,9 +31,13 @@ class Realisation:
     """Builds the random inputs of sample ``index`` of a run (model, samplers, irregularity)."""
 
     def __init__(self, config: dict, n_samples: int, root_seed: int):
-        cfg = load_config(config)
+        import warnings
+
+        with warnings.catch_warnings():  # the caller's load_config has warned already
+            warnings.simplefilter("ignore")
+            cfg = load_config(config)
+            self.model = build_model(cfg)
         self.cfg = cfg
-        self.model = build_model(cfg)
         self.root_seed = int(root_seed)
         edges = self.model.mesh.edges
         rnd = cfg.get("random")
