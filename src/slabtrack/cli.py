@@ -71,11 +71,12 @@ def main():
 @_friendly
 def run(config, output, plot):
     """Run one vehicle passage and write the results as netCDF."""
-    from .api import simulate
-    from .config import load_config
+    import json
 
-    cfg = load_config(config)
-    ds = simulate(cfg)
+    from .api import simulate
+
+    ds = simulate(config)
+    cfg = json.loads(ds.attrs["config"])
     _atomic_write(Path(output), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
     written = [output]
     if plot:
