@@ -99,8 +99,15 @@ def _operators(mesh: Mesh, props: TrackProperties, points: np.ndarray, quantitie
 
 
 def build_model(config) -> Model:
-    """Resolve ``config`` and build the realisation-independent parts of the model."""
-    cfg = load_config(config)
+    """Resolve ``config`` and build the realisation-independent parts of the model.
+
+    Warnings about the configuration itself are given by the caller's ``load_config``; this
+    re-resolution is silent, only the warnings about the run geometry come from here."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cfg = load_config(config)
     tr, veh, sol = cfg["track"], cfg["vehicle"], cfg["solver"]
     h = tr["element_length"]
     n_el = int(round((tr["length"] + 2 * tr["extension"]) / h))
@@ -132,6 +139,10 @@ def build_model(config) -> Model:
         raise ConfigError("vehicle.stop", stop, f"the leading wheel must stay on the track (≤ {mesh.x_right} m)")
     if stop <= start:
         raise ConfigError("vehicle.stop", stop, f"must be beyond vehicle.start = {start:.6g} m")
+    if start > mesh.zone[0] + 1e-9 or stop - span < mesh.zone[1] - 1e-9:
+        warnings.warn(f"the wheels do not all pass the whole measured zone [{mesh.zone[0]:g}, {mesh.zone[1]:g}] m "
+                      f"(leading wheel {start:.4g} → {stop:.4g} m, rear wheel {start - span:.4g} → {stop - span:.4g} m); "
+                      f"track.extension >= {span + clear:.4g} m lets them", stacklevel=2)
     speed, dt = veh["speed"], sol["dt"]
     n_steps = int(math.ceil((stop - start) / (speed * dt) - 1e-9))
     CH = cfg["contact"]["coefficient"] or hertz_coefficient(radius, cfg["contact"]["profile"])

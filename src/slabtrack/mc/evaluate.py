@@ -36,7 +36,7 @@ class Realisation:
         with warnings.catch_warnings():  # the caller's load_config has warned already
             warnings.simplefilter("ignore")
             cfg = load_config(config)
-            self.model = build_model(cfg)
+        self.model = build_model(cfg)
         self.cfg = cfg
         self.root_seed = int(root_seed)
         edges = self.model.mesh.edges
