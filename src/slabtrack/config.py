@@ -54,7 +54,7 @@ SCHEMA: dict[str, Any] = {
     "track": {
         "length": Field("m", 50.0, "pos", "length of the measured zone"),
         "element_length": Field("m", 0.25, "pos", "finite-element size h; must divide length and extension"),
-        "extension": Field("m", 25.0, "nonneg", "unmeasured track added at each end"),
+        "extension": Field("m", 25.0, "nonneg", "unmeasured track added at each end; ≥ vehicle span + clearance (24.9 m for the ICE3) lets every wheel pass the whole measured zone (otherwise a warning)"),
         "rail": {
             "EI": Field("N*m^2", 6.65e6, "pos", "rail bending stiffness (one UIC60 rail)"),
             "mass": Field("kg/m", 60.34, "pos", "rail mass per length"),
