@@ -10,8 +10,9 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from . import analytical
 from .api import simulate
 from .config import load_config
 from .errors import ConfigError, SimulationError
 
-__all__ = ["__version__", "load_config", "simulate", "ConfigError", "SimulationError"]
+__all__ = ["__version__", "analytical", "load_config", "simulate", "ConfigError", "SimulationError"]
