@@ -205,7 +205,7 @@ def run_study(study: Study, store, *, executor="processes", workers=None, schedu
 
     from .mc.evaluate import evaluate
     from .mc.executors import make_executor
-    from .mc.runner import _collect, _evaluate_chunk, default_chunk_size
+    from .mc.runner import collect_result, default_chunk_size, evaluate_chunk
     from .mc.store import StoreWriter, check_resumable, create_store
 
     if n_samples is not None:
@@ -260,12 +260,12 @@ def run_study(study: Study, store, *, executor="processes", workers=None, schedu
             while queue or in_flight:
                 while queue and len(in_flight) < limit:
                     idx, cfg, chunk = queue.popleft()
-                    fut = pool.submit(_evaluate_chunk, evaluate, cfg, chunk, study.seed, study.n_samples, frozenset())
+                    fut = pool.submit(evaluate_chunk, evaluate, cfg, chunk, study.seed, study.n_samples, frozenset())
                     in_flight[fut] = (idx, chunk)
                 done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
                 for fut in done:
                     idx, chunk = in_flight.pop(fut)
-                    writers[idx].write_chunk(_collect(fut, chunk, writers[idx]))
+                    writers[idx].write_chunk(collect_result(fut, chunk, writers[idx]))
                     bar.update(len(chunk))
         finally:
             bar.close()

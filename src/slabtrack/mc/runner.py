@@ -26,7 +26,7 @@ from slabtrack.mc.confighash import canonical_json
 from slabtrack.mc.store import StoreWriter, check_creatable, check_resumable, create_store
 from slabtrack.mc.types import ChunkResult, check_chunk_result
 
-__all__ = ["run_monte_carlo", "default_chunk_size", "ChunkResult", "ExecutorFailure"]
+__all__ = ["run_monte_carlo", "default_chunk_size", "evaluate_chunk", "collect_result", "ChunkResult", "ExecutorFailure"]
 
 #: Largest chunk chosen by default.
 MAX_DEFAULT_CHUNK = 64
@@ -57,7 +57,7 @@ def _positive_int(key: str, value: object) -> int:
     return int(value)
 
 
-def _evaluate_chunk(evaluate, config, indices, root_seed, n_samples, history_indices):
+def evaluate_chunk(evaluate, config, indices, root_seed, n_samples, history_indices):
     """Worker side: call ``evaluate`` and turn any exception into a failed chunk."""
     try:
         result = evaluate(config, indices, root_seed, n_samples, history_indices)
@@ -84,7 +84,7 @@ def _failure_text(exc: BaseException) -> str:
     )
 
 
-def _collect(future, indices: np.ndarray, writer: StoreWriter) -> ChunkResult:
+def collect_result(future, indices: np.ndarray, writer: StoreWriter) -> ChunkResult:
     """The checked result of a finished chunk; raises :class:`ExecutorFailure`."""
     try:
         result = future.result()
@@ -116,7 +116,7 @@ def _run_chunks(submit, chunks: deque, limit: int, writer: StoreWriter, bar) -> 
     def store(future) -> None:
         nonlocal n_failed
         indices = in_flight.pop(future)
-        result = _collect(future, indices, writer)
+        result = collect_result(future, indices, writer)
         writer.write_chunk(result)
         failed = sum(1 for text in result.errors if text)
         if failed:
@@ -309,7 +309,7 @@ def run_monte_carlo(
             def submit(indices):
                 mine = frozenset(int(i) for i in indices if int(i) in wanted)
                 args = (evaluate, config, indices, seed, n_samples, mine)
-                return pool.submit(_evaluate_chunk, *args)
+                return pool.submit(evaluate_chunk, *args)
 
             _run_chunks(submit, chunks, limit, writer, bar)
     return store_path
