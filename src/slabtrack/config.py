@@ -233,9 +233,11 @@ def _check_consistency(cfg: dict) -> None:
 
 
 def _vehicle_span(cfg: dict) -> float:
+    from .vehicle import MovingLoads
+
     veh = cfg["vehicle"]
     if veh["type"] == "moving_load":
-        return float(max(veh["load_offsets"]) - min(veh["load_offsets"]))
+        return MovingLoads(np.asarray(veh["load"], float), np.asarray(veh["load_offsets"], float)).span
     p = vehicle_parameters(cfg)
     return 2.0 * (p.half_bogie_spacing + p.half_wheelbase)
 

@@ -127,7 +127,7 @@ def build_model(config) -> Model:
     else:
         vehicle = None
         loads = MovingLoads(np.asarray(veh["load"], float), np.asarray(veh["load_offsets"], float))
-        rel = -loads.offsets
+        rel = loads.wheel_offsets
         radius = 0.46
     span = float(-rel.min())
     clear = veh["clearance"]
