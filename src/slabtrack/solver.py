@@ -271,8 +271,64 @@ def _column_window(model: Model, cb: np.ndarray) -> int:
     return int(min(n, 2 * (1.5 * width) + 16))
 
 
+def nominal_window(model: Model) -> int:
+    """:func:`_column_window` of the configured (nominal) track, the same for every realisation.
+
+    The decay of K̂⁻¹ columns is set by the mass term a0 M, which all realisations share; taking
+    the window from the nominal track (not from whichever realisation comes first) keeps every
+    sample's arithmetic independent of the batch it is computed in."""
+    a0, a1 = model.coef[0], model.coef[1]
+    cb = _factor(_stiffness(model, model.props.k_bed, model.props.k_pad) + a1 * model.C + a0 * model.M)
+    return _column_window(model, cb)
+
+
+@dataclass
+class _Start:
+    """Initial state and per-realisation operators of one sample."""
+
+    u: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    z: np.ndarray
+    zd: np.ndarray
+    zdd: np.ndarray
+    F: np.ndarray
+    Fw: np.ndarray
+    Bw: np.ndarray
+    dinv: np.ndarray
+    P0: np.ndarray
+    d0: np.ndarray
+    klin: np.ndarray
+    eta_w: np.ndarray
+    obs0: np.ndarray  # (4, n_obs) outputs at the observation points in the static state
+
+
+def _start(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta_column, eta, x_steps, mass_factor,
+           tol: float) -> _Start:
+    a0, a1 = model.coef[0], model.coef[1]
+    nv = 10 if model.vehicle is not None else 0
+    eta_w, slope0 = _irregularity_at_wheels(eta, eta_column, x_steps)
+    u, z, F = static_solution(model, k_bed, k_pad, eta_w[0], tol)
+    cb = _factor(_stiffness(model, k_bed, k_pad) + a1 * model.C + a0 * model.M)
+    Fw, Bw, dinv = kernel.factor_arrays(cb)
+    P0 = F.copy()
+    d0 = (P0 / model.CH) ** (2 / 3)
+    klin = 1.5 * model.CH ** (2 / 3) * P0 ** (1 / 3)
+    n_obs = model.obs_x.size
+    obs0 = np.zeros((4, n_obs))
+    for o in range(n_obs):
+        for qn in range(4):
+            obs0[qn, o] = model.obs_coef[o, qn] @ u[model.obs_idx[o, qn]]
+    v, a = convected_start(model, u, mass_factor)
+    zd, zdd = np.zeros(nv), np.zeros(nv)
+    if nv:  # wheels start rolling on the irregular rail: ż_w = v η'(x_w)
+        zd[model.vehicle.wheel_dofs] = model.speed * slope0
+    return _Start(u, v, a, z, zd, zdd, F, Fw, Bw, dinv, P0, d0, klin, eta_w, obs0)
+
+
 def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
-              eta: tuple[np.ndarray, float, float] | None = None, record: bool = True) -> BatchResult:
+              eta: tuple[np.ndarray, float, float] | None = None, record: bool = True,
+              lanes: bool | None = None) -> BatchResult:
     """Run S realisations (each from its static equilibrium) and collect raw arrays.
 
     Parameters
@@ -286,28 +342,23 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
         Rail irregularity (m, positive = dip) on a uniform grid starting at x0 (m).
     record : bool
         Keep time histories (every ``output.record_every`` steps).
+    lanes : bool, optional
+        Advance the realisations :data:`kernel_lanes.LANES` at a time in the lane kernel
+        (default: whenever S ≥ 2). Each realisation's result is bit-identical either way.
     """
     k_bed = np.atleast_2d(np.asarray(k_bed, dtype=float))
     S, n_el = k_bed.shape
     k_pad = np.broadcast_to(model.props.k_pad if k_pad is None else np.asarray(k_pad, float), (S, n_el))
     mesh, cfg = model.mesh, model.cfg
-    n, nw = mesh.n_dof, model.n_wheels
+    nw = model.n_wheels
+    grid = None
     if eta is not None:
         grid, ex0, edx = eta
         grid = np.asarray(grid, float)
         grid = np.broadcast_to(grid.reshape(len(grid), -1), (len(grid), S))
-    a0, a1 = model.coef[0], model.coef[1]
     nv = 10 if model.vehicle is not None else 0
     P = model.static_wheel_loads
     tol = cfg["contact"]["tolerance"] * float(P.max())
-    if model.vehicle is not None:
-        veh = model.vehicle
-        Hv = np.linalg.inv(veh.K + a1 * veh.C + a0 * veh.M)
-        Mv, Cv, gv, wdof = veh.M, veh.C, veh.gravity, veh.wheel_dofs.astype(np.int64)
-    else:
-        Hv = Mv = Cv = np.zeros((0, 0))
-        gv, wdof = np.zeros(0), np.zeros(0, np.int64)
-    linear = cfg["contact"]["model"] == "linear"
     rec_every = cfg["output"]["record_every"] if record else 0
     n_rec = model.n_steps // rec_every + 1 if record else 1
     n_obs, nz = model.obs_x.size, model.zone_nodes.size
@@ -321,63 +372,133 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
     out.summ[kernel.S_FMAX], out.summ[kernel.S_FMIN] = -np.inf, np.inf
     out.k_bed = k_bed
     out.obs_max = np.zeros((4, n_obs, S))
+    ctx = _KernelContext(model, nominal_window(model) if model.vehicle is not None else 0, tol, rec_every)
     kpad_node = _nodal(k_pad)[model.zone_nodes]
     kbed_node = _nodal(k_bed)[model.zone_nodes]
-    window = 0
     x_steps = model.wheel_positions(model.dt * np.arange(model.n_steps + 1))
     mass_factor = _factor(model.M)
-    for s in range(S):
-        eta_w, slope0 = _irregularity_at_wheels(eta, None if eta is None else grid[:, s], x_steps)
-        eta0 = eta_w[0]
-        u, z, F = static_solution(model, k_bed[s], k_pad[s], eta0, tol)
-        cb = _factor(_stiffness(model, k_bed[s], k_pad[s]) + a1 * model.C + a0 * model.M)
-        Fw, Bw, dinv = kernel.factor_arrays(cb)
-        if model.vehicle is not None and window == 0:
-            window = _column_window(model, cb)
-        out.static_F[:, s] = F
-        P0 = F.copy()
-        d0 = (P0 / model.CH) ** (2 / 3)
-        klin = 1.5 * model.CH ** (2 / 3) * P0 ** (1 / 3)
-        for o in range(n_obs):
-            for qn in range(4):
-                out.rec_obs[0, qn, o, s] = model.obs_coef[o, qn] @ u[model.obs_idx[o, qn]]
-        out.rec_F[0, :, s], out.rec_z[0, :, s] = F, z
-        v, a = convected_start(model, u, mass_factor)
-        zd, zdd = np.zeros(nv), np.zeros(nv)
-        if nv:  # wheels start rolling on the irregular rail: ż_w = v η'(x_w)
-            zd[model.vehicle.wheel_dofs] = model.speed * slope0
-        rec = [np.ascontiguousarray(x[..., s]) for x in (out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta)]
-        env_max = np.ascontiguousarray(out.env_max[..., s])
-        env_min = np.ascontiguousarray(out.env_min[..., s])
-        summ = np.ascontiguousarray(out.summ[:, s])
-        loss = np.zeros(nw, np.int64)
-        out_int = np.zeros(4, np.int64)
-        obs_max = np.full((4, n_obs), -np.inf)
-        for o in range(n_obs):
-            for qn in range(4):
-                obs_max[qn, o] = model.obs_coef[o, qn] @ u[model.obs_idx[o, qn]]
-        kernel.run_kernel(
-            model.n_steps, model.dt, model.coef, cfg["solver"]["gamma"],
-            Fw, Bw, dinv, model.props.rail_mass, model.props.slab_mass,
-            model.props.c_pad, model.props.c_bed, mesh.x_left, mesh.element_length, mesh.n_elements,
-            model.x0, model.speed, P.astype(float), model.vehicle is not None,
-            Mv, Cv, Hv, gv, wdof,
-            model.CH, linear, P0, d0, klin, tol, cfg["contact"]["max_iterations"],
-            eta_w,
-            u, v, a, z, zd, zdd, F, window,
-            rec_every, model.obs_idx, model.obs_coef, obs_max, *rec,
-            model.zone_nodes.astype(np.int64), model.props.rail_EI, model.props.slab_EI,
-            np.ascontiguousarray(kpad_node[:, s]), np.ascontiguousarray(kbed_node[:, s]), env_max, env_min,
+    from .kernel_lanes import LANES
+
+    def start(s):
+        st = _start(model, k_bed[s], k_pad[s], None if grid is None else grid[:, s], eta, x_steps, mass_factor, tol)
+        out.static_F[:, s] = st.F
+        out.rec_obs[0, :, :, s] = st.obs0
+        out.rec_F[0, :, s], out.rec_z[0, :, s] = st.F, st.z
+        return st
+
+    use_lanes = S >= 2 if lanes is None else bool(lanes)
+    groups = [list(range(g, min(S, g + LANES))) for g in range(0, S, LANES)] if use_lanes else [[s] for s in range(S)]
+    for members in groups:
+        starts = {s: start(s) for s in members}
+        if len(members) == 1:
+            ctx.run_scalar(out, members[0], starts[members[0]], kpad_node, kbed_node)
+            continue
+        ctx.run_lanes(out, members, starts, kpad_node, kbed_node)
+        for s in members:  # a failed lane is rerun alone for its exact failure record
+            if out.status[s] != kernel.OK:
+                ctx.run_scalar(out, s, starts[s], kpad_node, kbed_node, reset=True)
+    return out
+
+
+class _KernelContext:
+    """Arguments of the kernels shared by all realisations of a batch."""
+
+    def __init__(self, model: Model, window: int, tol: float, rec_every: int):
+        self.model, self.window, self.tol, self.rec_every = model, window, tol, rec_every
+        a0, a1 = model.coef[0], model.coef[1]
+        if model.vehicle is not None:
+            veh = model.vehicle
+            self.Hv = np.linalg.inv(veh.K + a1 * veh.C + a0 * veh.M)
+            self.Mv, self.Cv, self.gv, self.wdof = veh.M, veh.C, veh.gravity, veh.wheel_dofs.astype(np.int64)
+        else:
+            self.Hv = self.Mv = self.Cv = np.zeros((0, 0))
+            self.gv, self.wdof = np.zeros(0), np.zeros(0, np.int64)
+
+    def _args(self, Fw, Bw, dinv, P0, d0, klin, eta_w, state, rec, obs_max, kpad, kbed, env_max, env_min,
+              summ, loss, out_int):
+        m, cfg = self.model, self.model.cfg
+        mesh = m.mesh
+        return (
+            m.n_steps, m.dt, m.coef, cfg["solver"]["gamma"],
+            Fw, Bw, dinv, m.props.rail_mass, m.props.slab_mass,
+            m.props.c_pad, m.props.c_bed, mesh.x_left, mesh.element_length, mesh.n_elements,
+            m.x0, m.speed, m.static_wheel_loads.astype(float), m.vehicle is not None,
+            self.Mv, self.Cv, self.Hv, self.gv, self.wdof,
+            m.CH, cfg["contact"]["model"] == "linear", P0, d0, klin, self.tol, cfg["contact"]["max_iterations"],
+            eta_w, *state, self.window,
+            self.rec_every, m.obs_idx, m.obs_coef, obs_max, *rec,
+            m.zone_nodes.astype(np.int64), m.props.rail_EI, m.props.slab_EI,
+            kpad, kbed, env_max, env_min,
             mesh.zone[0], mesh.zone[1], cfg["solver"]["max_displacement"],
             summ, loss, out_int,
         )
+
+    @staticmethod
+    def _records(out: BatchResult, sel):
+        return [np.ascontiguousarray(x[..., sel]) for x in (out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta)]
+
+    @staticmethod
+    def _store(out: BatchResult, sel, rec, env_max, env_min, summ, loss, obs_max, out_int):
         for full, part in zip((out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta), rec):
-            full[..., s] = part
-        out.env_max[..., s], out.env_min[..., s], out.summ[:, s] = env_max, env_min, summ
-        out.loss_steps[:, s] = loss
-        out.obs_max[..., s] = obs_max
-        out.status[s], out.fail_step[s], out.fail_wheel[s], out.n_iter_max[s] = out_int
-    return out
+            full[..., sel] = part
+        out.env_max[..., sel], out.env_min[..., sel], out.summ[:, sel] = env_max, env_min, summ
+        out.loss_steps[:, sel] = loss
+        out.obs_max[..., sel] = obs_max
+        out.status[sel], out.fail_step[sel], out.fail_wheel[sel], out.n_iter_max[sel] = out_int
+
+    def run_scalar(self, out: BatchResult, s: int, st: _Start, kpad_node, kbed_node, reset: bool = False):
+        """One realisation through :func:`kernel.run_kernel`; ``reset`` clears what a lane run left."""
+        nw, n_obs = self.model.n_wheels, self.model.obs_x.size
+        if reset:
+            for x in (out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta):
+                x[1:, ..., s] = 0.0
+        rec = self._records(out, s)
+        env_max = np.full(out.env_max.shape[:2], -np.inf)
+        env_min = np.full(out.env_min.shape[:2], np.inf)
+        summ = np.zeros(kernel.N_SUMMARY)
+        summ[kernel.S_FMAX], summ[kernel.S_FMIN] = -np.inf, np.inf
+        loss = np.zeros(nw, np.int64)
+        out_int = np.zeros(4, np.int64)
+        obs_max = st.obs0.copy()
+        state = tuple(x.copy() for x in (st.u, st.v, st.a, st.z, st.zd, st.zdd, st.F))
+        kernel.run_kernel(*self._args(st.Fw, st.Bw, st.dinv, st.P0, st.d0, st.klin, st.eta_w, state, rec, obs_max,
+                                      np.ascontiguousarray(kpad_node[:, s]), np.ascontiguousarray(kbed_node[:, s]),
+                                      env_max, env_min, summ, loss, out_int))
+        self._store(out, s, rec, env_max, env_min, summ, loss, obs_max, out_int)
+
+    def run_lanes(self, out: BatchResult, members: list[int], starts: dict, kpad_node, kbed_node):
+        """Up to LANES realisations through :func:`kernel_lanes.run_kernel_lanes` (a partial group
+        is padded with copies of its last member, whose results are discarded)."""
+        from .kernel_lanes import LANES, run_kernel_lanes
+
+        nw = self.model.n_wheels
+        lane_of = members + [members[-1]] * (LANES - len(members))
+        sts = [starts[s] for s in lane_of]
+
+        def stack(name, shape=None):
+            arrs = [getattr(st, name) for st in sts]
+            if shape is not None:
+                arrs = [x.reshape(shape) for x in arrs]
+            return np.ascontiguousarray(np.stack(arrs, axis=-1))
+
+        n = self.model.mesh.n_dof
+        Fw, Bw = stack("Fw", (n, 8)), stack("Bw", (n, 8))
+        state = tuple(stack(k) for k in ("u", "v", "a", "z", "zd", "zdd")) + (stack("F"),)
+        rec = self._records(out, lane_of)
+        env_max = np.full(out.env_max.shape[:2] + (LANES,), -np.inf)
+        env_min = np.full(out.env_min.shape[:2] + (LANES,), np.inf)
+        summ = np.zeros((kernel.N_SUMMARY, LANES))
+        summ[kernel.S_FMAX], summ[kernel.S_FMIN] = -np.inf, np.inf
+        loss = np.zeros((nw, LANES), np.int64)
+        out_int = np.zeros((4, LANES), np.int64)
+        obs_max = stack("obs0")
+        run_kernel_lanes(*self._args(Fw, Bw, stack("dinv"), stack("P0"), stack("d0"), stack("klin"), stack("eta_w"),
+                                     state, rec, obs_max, np.ascontiguousarray(kpad_node[:, lane_of]),
+                                     np.ascontiguousarray(kbed_node[:, lane_of]), env_max, env_min, summ, loss,
+                                     out_int))
+        k = len(members)
+        self._store(out, members, [x[..., :k] for x in rec], env_max[..., :k], env_min[..., :k], summ[:, :k],
+                    loss[:, :k], obs_max[..., :k], out_int[:, :k])
 
 
 def _irregularity_at_wheels(eta, column, x_steps):

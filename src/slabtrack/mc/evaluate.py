@@ -100,28 +100,39 @@ def evaluate(config: dict, indices, root_seed: int, n_samples: int, history_indi
     k_pad_all = np.zeros((n, n_el)) if real.pad is not None else None
     seeds = np.zeros(n, dtype=np.uint64)
     eta_rms = np.full(n, np.nan)
-    errors, histories = [], {}
+    errors, histories = [""] * n, {}
+    drawn = []  # (row, index, k_bed, k_pad, eta) of the samples whose inputs could be drawn
     for row, i in enumerate(indices):
         seeds[row] = sample_seed(root_seed, int(i), "bed").generate_state(1, np.uint64)[0]
         try:
             k_bed, k_pad, eta = real.inputs(int(i))
-            k_bed_all[row] = k_bed
-            eta_rms[row] = 0.0 if eta is None else float(np.sqrt(np.mean(np.asarray(eta[0]) ** 2)))
-            if k_pad_all is not None:
-                k_pad_all[row] = k_pad
-            keep = int(i) in history_indices
-            batch = run_batch(real.model, k_bed[None, :], None if k_pad is None else k_pad[None, :],
-                              eta, record=keep)
-            for k, v in summaries(batch).items():
-                summ[k][row] = v[0]
-            if batch.status[0] != kernel.OK:
-                errors.append(batch.error_message(0))
-                continue
-            if keep:
-                histories[int(i)] = to_dataset(batch, 0)
-            errors.append("")
         except Exception as exc:  # a failing sample is recorded, the run goes on
-            errors.append(f"{type(exc).__name__}: {' '.join(str(exc).split())}")
+            errors[row] = _error_text(exc)
+            continue
+        k_bed_all[row] = k_bed
+        eta_rms[row] = 0.0 if eta is None else float(np.sqrt(np.mean(np.asarray(eta[0]) ** 2)))
+        if k_pad_all is not None:
+            k_pad_all[row] = k_pad
+        drawn.append((row, int(i), k_bed, k_pad, eta))
+    # samples with kept histories run alone (recorded), the others together through the lane
+    # kernel; every sample's result is the same either way (bit-identical)
+    kept = [d for d in drawn if d[1] in history_indices]
+    groups = [([d], True) for d in kept]
+    rest = [d for d in drawn if d[1] not in history_indices]
+    if rest:
+        groups.append((rest, False))
+    for group, keep in groups:
+        try:
+            _run_group(real.model, group, keep, summ, errors, histories)
+        except Exception as exc:
+            if len(group) == 1:
+                errors[group[0][0]] = _error_text(exc)
+                continue
+            for d in group:  # find which sample fails; the others go on
+                try:
+                    _run_group(real.model, [d], keep, summ, errors, histories)
+                except Exception as exc1:
+                    errors[d[0]] = _error_text(exc1)
     inputs = {"bed_stiffness": k_bed_all, "bed_stiffness_mean": k_bed_all.mean(axis=1),
               "bed_stiffness_cov": k_bed_all.std(axis=1) / k_bed_all.mean(axis=1), "seed": seeds,
               "irregularity_rms": eta_rms}
@@ -134,3 +145,25 @@ def evaluate(config: dict, indices, root_seed: int, n_samples: int, history_indi
         dims["pad_stiffness"] = ("element",)
     return ChunkResult(indices=indices, summaries=summ, inputs=inputs, errors=errors,
                        histories=histories, units=units, dims=dims)
+
+
+def _error_text(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+
+
+def _run_group(model, group, keep: bool, summ: dict, errors: list, histories: dict) -> None:
+    """Run the samples ``group`` = [(row, index, k_bed, k_pad, eta), …] in one batch."""
+    k_bed = np.stack([d[2] for d in group])
+    k_pad = None if group[0][3] is None else np.stack([d[3] for d in group])
+    eta = None
+    if group[0][4] is not None:
+        eta = (np.stack([np.asarray(d[4][0], float) for d in group], axis=1), group[0][4][1], group[0][4][2])
+    batch = run_batch(model, k_bed, k_pad, eta, record=keep)
+    for k, v in summaries(batch).items():
+        for s, d in enumerate(group):
+            summ[k][d[0]] = v[s]
+    for s, d in enumerate(group):
+        if batch.status[s] != kernel.OK:
+            errors[d[0]] = batch.error_message(s)
+        elif keep:
+            histories[d[1]] = to_dataset(batch, s)

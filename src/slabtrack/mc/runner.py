@@ -40,7 +40,8 @@ class ExecutorFailure(RuntimeError):
 
 
 def default_chunk_size(remaining: int, n_workers: int) -> int:
-    """``ceil(remaining / (4 * n_workers))`` clipped to ``[1, 64]``.
+    """``ceil(remaining / (4 * n_workers))`` rounded up to a multiple of the lane count of the
+    compiled kernel (4 realisations advance together) and clipped to ``[4, 64]``.
 
     Four chunks per worker keep every worker busy until close to the end (a slow chunk
     delays the finish by at most a quarter of one worker's share) and make the progress bar
@@ -48,7 +49,10 @@ def default_chunk_size(remaining: int, n_workers: int) -> int:
     result small, and the per-chunk overhead (pickling, one store write) stays negligible
     against samples that take milliseconds or more.
     """
-    return int(min(MAX_DEFAULT_CHUNK, max(1, math.ceil(remaining / (4 * max(1, n_workers))))))
+    from slabtrack.lanegen import LANES  # light import: no numba in the runner
+
+    size = math.ceil(max(1, math.ceil(remaining / (4 * max(1, n_workers)))) / LANES) * LANES
+    return int(min(MAX_DEFAULT_CHUNK, size))
 
 
 def _positive_int(key: str, value: object) -> int:
