@@ -414,9 +414,9 @@ def run_kernel_lanes(
     wfree = np.zeros((nw, 4))
     Atr = np.zeros((nw, nw, 4))
     Ctot = np.zeros((nw, nw))
-    zp = np.zeros(nv)
-    zq = np.zeros(nv)
-    rv = np.zeros(nv)
+    zp = np.zeros((nv, 4))
+    zq = np.zeros((nv, 4))
+    rv = np.zeros((nv, 4))
     zfree = np.zeros((nv, 4))
     Jm = np.zeros((nw, nw))
     rhs = np.zeros(nw)
@@ -464,23 +464,65 @@ def run_kernel_lanes(
                         slot_node[j, found] = node
                     gsl[j, 2 * nd] = 2 * found
                     gsl[j, 2 * nd + 1] = 2 * found + 1
-            # vehicle free response, lane by lane
-            for l in range(4):
-                if not alive[l]:
-                    continue
-                for i in range(nv):
-                    zp[i] = a0 * z[i, l] + a2 * zd[i, l] + a3 * zdd[i, l]
-                    zq[i] = a1 * z[i, l] + a4 * zd[i, l] + a5 * zdd[i, l]
-                for i in range(nv):
-                    acc = gv[i]
-                    for k in range(nv):
-                        acc += Mv[i, k] * zp[k] + Cv[i, k] * zq[k]
-                    rv[i] = acc
-                for i in range(nv):
-                    acc = 0.0
-                    for k in range(nv):
-                        acc += Hv[i, k] * rv[k]
-                    zfree[i, l] = acc
+            # vehicle free response, all lanes at once
+            for i in range(nv):
+                zr = z[i]
+                zdr = zd[i]
+                zddr = zdd[i]
+                p0 = a0 * zr[0] + a2 * zdr[0] + a3 * zddr[0]
+                p1 = a0 * zr[1] + a2 * zdr[1] + a3 * zddr[1]
+                p2 = a0 * zr[2] + a2 * zdr[2] + a3 * zddr[2]
+                p3 = a0 * zr[3] + a2 * zdr[3] + a3 * zddr[3]
+                q0 = a1 * zr[0] + a4 * zdr[0] + a5 * zddr[0]
+                q1 = a1 * zr[1] + a4 * zdr[1] + a5 * zddr[1]
+                q2 = a1 * zr[2] + a4 * zdr[2] + a5 * zddr[2]
+                q3 = a1 * zr[3] + a4 * zdr[3] + a5 * zddr[3]
+                zpr = zp[i]
+                zqr = zq[i]
+                zpr[0] = p0
+                zpr[1] = p1
+                zpr[2] = p2
+                zpr[3] = p3
+                zqr[0] = q0
+                zqr[1] = q1
+                zqr[2] = q2
+                zqr[3] = q3
+            for i in range(nv):
+                acc0 = gv[i]
+                acc1 = gv[i]
+                acc2 = gv[i]
+                acc3 = gv[i]
+                for k in range(nv):
+                    zpr = zp[k]
+                    zqr = zq[k]
+                    mik = Mv[i, k]
+                    cik = Cv[i, k]
+                    acc0 += mik * zpr[0] + cik * zqr[0]
+                    acc1 += mik * zpr[1] + cik * zqr[1]
+                    acc2 += mik * zpr[2] + cik * zqr[2]
+                    acc3 += mik * zpr[3] + cik * zqr[3]
+                rvr = rv[i]
+                rvr[0] = acc0
+                rvr[1] = acc1
+                rvr[2] = acc2
+                rvr[3] = acc3
+            for i in range(nv):
+                acc0 = 0.0
+                acc1 = 0.0
+                acc2 = 0.0
+                acc3 = 0.0
+                for k in range(nv):
+                    rvr = rv[k]
+                    hik = Hv[i, k]
+                    acc0 += hik * rvr[0]
+                    acc1 += hik * rvr[1]
+                    acc2 += hik * rvr[2]
+                    acc3 += hik * rvr[3]
+                zf = zfree[i]
+                zf[0] = acc0
+                zf[1] = acc1
+                zf[2] = acc2
+                zf[3] = acc3
             # free rail displacement at the wheels (window dot products across lanes), compliance
             for j in range(nw):
                 lo = min(max(0, 4 * ew[j] + 2 - window // 2), max(0, n - window))
@@ -521,15 +563,29 @@ def run_kernel_lanes(
                 wf[1] = n0 * s0_1 + n1 * s1_1 + n2 * s2_1 + n3 * s3_1
                 wf[2] = n0 * s0_2 + n1 * s1_2 + n2 * s2_2 + n3 * s3_2
                 wf[3] = n0 * s0_3 + n1 * s1_3 + n2 * s2_3 + n3 * s3_3
-                for l in range(4):
-                    for i2 in range(nw):
-                        b2 = 4 * ew[i2]
-                        acc = 0.0
-                        for d in range(4):
-                            gd = G[j, gsl[j, d] // 2, gsl[j, d] % 2]
-                            acc += Nw[j, d] * (Nw[i2, 0] * gd[b2, l] + Nw[i2, 1] * gd[b2 + 1, l]
-                                               + Nw[i2, 2] * gd[b2 + 4, l] + Nw[i2, 3] * gd[b2 + 5, l])
-                        Atr[i2, j, l] = acc
+                for i2 in range(nw):
+                    b2 = 4 * ew[i2]
+                    m0, m1_, m2_, m3 = Nw[i2, 0], Nw[i2, 1], Nw[i2, 2], Nw[i2, 3]
+                    acc0 = 0.0
+                    acc1 = 0.0
+                    acc2 = 0.0
+                    acc3 = 0.0
+                    for d in range(4):
+                        gd = G[j, gsl[j, d] // 2, gsl[j, d] % 2]
+                        nd_ = Nw[j, d]
+                        e0 = gd[b2]
+                        e1 = gd[b2 + 1]
+                        e4 = gd[b2 + 4]
+                        e5 = gd[b2 + 5]
+                        acc0 += nd_ * (m0 * e0[0] + m1_ * e1[0] + m2_ * e4[0] + m3 * e5[0])
+                        acc1 += nd_ * (m0 * e0[1] + m1_ * e1[1] + m2_ * e4[1] + m3 * e5[1])
+                        acc2 += nd_ * (m0 * e0[2] + m1_ * e1[2] + m2_ * e4[2] + m3 * e5[2])
+                        acc3 += nd_ * (m0 * e0[3] + m1_ * e1[3] + m2_ * e4[3] + m3 * e5[3])
+                    at = Atr[i2, j]
+                    at[0] = acc0
+                    at[1] = acc1
+                    at[2] = acc2
+                    at[3] = acc3
             # Newton on the contact forces, lane by lane, from the previous step's forces
             for l in range(4):
                 if not alive[l]:
@@ -653,17 +709,42 @@ def run_kernel_lanes(
             ur[2] = um2
             ur[3] = um3
         if vehicle_on:
-            for l in range(4):
-                if not alive[l]:
-                    continue
-                for i in range(nv):
-                    znew = zfree[i, l]
-                    for j in range(nw):
-                        znew -= Hv[i, wdof[j]] * F[j, l]
-                    anew = a0 * (znew - z[i, l]) - a2 * zd[i, l] - a3 * zdd[i, l]
-                    zd[i, l] += dt * (g1_ * zdd[i, l] + gamma * anew)
-                    zdd[i, l] = anew
-                    z[i, l] = znew
+            for i in range(nv):
+                zf = zfree[i]
+                zr = z[i]
+                zdr = zd[i]
+                zddr = zdd[i]
+                zn0 = zf[0]
+                zn1 = zf[1]
+                zn2 = zf[2]
+                zn3 = zf[3]
+                for j in range(nw):
+                    hij = Hv[i, wdof[j]]
+                    fr = F[j]
+                    zn0 -= hij * fr[0]
+                    zn1 -= hij * fr[1]
+                    zn2 -= hij * fr[2]
+                    zn3 -= hij * fr[3]
+                an0 = a0 * (zn0 - zr[0]) - a2 * zdr[0] - a3 * zddr[0]
+                an1 = a0 * (zn1 - zr[1]) - a2 * zdr[1] - a3 * zddr[1]
+                an2 = a0 * (zn2 - zr[2]) - a2 * zdr[2] - a3 * zddr[2]
+                an3 = a0 * (zn3 - zr[3]) - a2 * zdr[3] - a3 * zddr[3]
+                zdn0 = zdr[0] + dt * (g1_ * zddr[0] + gamma * an0)
+                zdn1 = zdr[1] + dt * (g1_ * zddr[1] + gamma * an1)
+                zdn2 = zdr[2] + dt * (g1_ * zddr[2] + gamma * an2)
+                zdn3 = zdr[3] + dt * (g1_ * zddr[3] + gamma * an3)
+                zdr[0] = zdn0
+                zdr[1] = zdn1
+                zdr[2] = zdn2
+                zdr[3] = zdn3
+                zddr[0] = an0
+                zddr[1] = an1
+                zddr[2] = an2
+                zddr[3] = an3
+                zr[0] = zn0
+                zr[1] = zn1
+                zr[2] = zn2
+                zr[3] = zn3
         # residual of the contact law in the final state, divergence, summaries (lane by lane)
         record = rec_every > 0 and step % rec_every == 0
         irec = step // rec_every if record else 0

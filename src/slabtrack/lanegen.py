@@ -259,9 +259,9 @@ def run_kernel_lanes(
     wfree = np.zeros((nw, @L))
     Atr = np.zeros((nw, nw, @L))
     Ctot = np.zeros((nw, nw))
-    zp = np.zeros(nv)
-    zq = np.zeros(nv)
-    rv = np.zeros(nv)
+    zp = np.zeros((nv, @L))
+    zq = np.zeros((nv, @L))
+    rv = np.zeros((nv, @L))
     zfree = np.zeros((nv, @L))
     Jm = np.zeros((nw, nw))
     rhs = np.zeros(nw)
@@ -309,23 +309,35 @@ def run_kernel_lanes(
                         slot_node[j, found] = node
                     gsl[j, 2 * nd] = 2 * found
                     gsl[j, 2 * nd + 1] = 2 * found + 1
-            # vehicle free response, lane by lane
-            for l in range(@L):
-                if not alive[l]:
-                    continue
-                for i in range(nv):
-                    zp[i] = a0 * z[i, l] + a2 * zd[i, l] + a3 * zdd[i, l]
-                    zq[i] = a1 * z[i, l] + a4 * zd[i, l] + a5 * zdd[i, l]
-                for i in range(nv):
-                    acc = gv[i]
-                    for k in range(nv):
-                        acc += Mv[i, k] * zp[k] + Cv[i, k] * zq[k]
-                    rv[i] = acc
-                for i in range(nv):
-                    acc = 0.0
-                    for k in range(nv):
-                        acc += Hv[i, k] * rv[k]
-                    zfree[i, l] = acc
+            # vehicle free response, all lanes at once
+            for i in range(nv):
+                zr = z[i]
+                zdr = zd[i]
+                zddr = zdd[i]
+                p@l = a0 * zr[@l] + a2 * zdr[@l] + a3 * zddr[@l]
+                q@l = a1 * zr[@l] + a4 * zdr[@l] + a5 * zddr[@l]
+                zpr = zp[i]
+                zqr = zq[i]
+                zpr[@l] = p@l
+                zqr[@l] = q@l
+            for i in range(nv):
+                acc@l = gv[i]
+                for k in range(nv):
+                    zpr = zp[k]
+                    zqr = zq[k]
+                    mik = Mv[i, k]
+                    cik = Cv[i, k]
+                    acc@l += mik * zpr[@l] + cik * zqr[@l]
+                rvr = rv[i]
+                rvr[@l] = acc@l
+            for i in range(nv):
+                acc@l = 0.0
+                for k in range(nv):
+                    rvr = rv[k]
+                    hik = Hv[i, k]
+                    acc@l += hik * rvr[@l]
+                zf = zfree[i]
+                zf[@l] = acc@l
             # free rail displacement at the wheels (window dot products across lanes), compliance
             for j in range(nw):
                 lo = min(max(0, 4 * ew[j] + 2 - window // 2), max(0, n - window))
@@ -348,15 +360,20 @@ def run_kernel_lanes(
                 n0, n1, n2, n3 = Nw[j, 0], Nw[j, 1], Nw[j, 2], Nw[j, 3]
                 wf = wfree[j]
                 wf[@l] = n0 * s0_@l + n1 * s1_@l + n2 * s2_@l + n3 * s3_@l
-                for l in range(@L):
-                    for i2 in range(nw):
-                        b2 = 4 * ew[i2]
-                        acc = 0.0
-                        for d in range(4):
-                            gd = G[j, gsl[j, d] // 2, gsl[j, d] % 2]
-                            acc += Nw[j, d] * (Nw[i2, 0] * gd[b2, l] + Nw[i2, 1] * gd[b2 + 1, l]
-                                               + Nw[i2, 2] * gd[b2 + 4, l] + Nw[i2, 3] * gd[b2 + 5, l])
-                        Atr[i2, j, l] = acc
+                for i2 in range(nw):
+                    b2 = 4 * ew[i2]
+                    m0, m1_, m2_, m3 = Nw[i2, 0], Nw[i2, 1], Nw[i2, 2], Nw[i2, 3]
+                    acc@l = 0.0
+                    for d in range(4):
+                        gd = G[j, gsl[j, d] // 2, gsl[j, d] % 2]
+                        nd_ = Nw[j, d]
+                        e0 = gd[b2]
+                        e1 = gd[b2 + 1]
+                        e4 = gd[b2 + 4]
+                        e5 = gd[b2 + 5]
+                        acc@l += nd_ * (m0 * e0[@l] + m1_ * e1[@l] + m2_ * e4[@l] + m3 * e5[@l])
+                    at = Atr[i2, j]
+                    at[@l] = acc@l
             # Newton on the contact forces, lane by lane, from the previous step's forces
             for l in range(@L):
                 if not alive[l]:
@@ -438,17 +455,21 @@ def run_kernel_lanes(
             ar[@l] = an@l
             ur[@l] = um@l
         if vehicle_on:
-            for l in range(@L):
-                if not alive[l]:
-                    continue
-                for i in range(nv):
-                    znew = zfree[i, l]
-                    for j in range(nw):
-                        znew -= Hv[i, wdof[j]] * F[j, l]
-                    anew = a0 * (znew - z[i, l]) - a2 * zd[i, l] - a3 * zdd[i, l]
-                    zd[i, l] += dt * (g1_ * zdd[i, l] + gamma * anew)
-                    zdd[i, l] = anew
-                    z[i, l] = znew
+            for i in range(nv):
+                zf = zfree[i]
+                zr = z[i]
+                zdr = zd[i]
+                zddr = zdd[i]
+                zn@l = zf[@l]
+                for j in range(nw):
+                    hij = Hv[i, wdof[j]]
+                    fr = F[j]
+                    zn@l -= hij * fr[@l]
+                an@l = a0 * (zn@l - zr[@l]) - a2 * zdr[@l] - a3 * zddr[@l]
+                zdn@l = zdr[@l] + dt * (g1_ * zddr[@l] + gamma * an@l)
+                zdr[@l] = zdn@l
+                zddr[@l] = an@l
+                zr[@l] = zn@l
         # residual of the contact law in the final state, divergence, summaries (lane by lane)
         record = rec_every > 0 and step % rec_every == 0
         irec = step // rec_every if record else 0
