@@ -2,10 +2,12 @@
 extensions, h = 0.25 m, dt = 1e-4 s, iid normal bed, CoV 0.2), with 1 and 2 workers, and the
 cost of adding a random rail irregularity (German low interference, 1–80 m).
 
-    .venv/bin/python benchmarks/bench_mc.py [-n 16] [--json benchmarks/results/mc.json]
+    .venv/bin/python benchmarks/bench_mc.py [-n 64] [--json benchmarks/results/mc.json]
 
-Prints samples/s for each case; serial per-sample times with and without irregularity are
-measured interleaved in the same process (best of 4), so their ratio is robust to the load.
+Prints samples/s for each case (wall time of the whole run, pool start-up and store writes
+included); serial per-sample times with and without irregularity are measured on chunks of 4
+samples (one lane group) interleaved in the same process (best of 4), so their ratio is
+robust to the load.
 """
 
 from __future__ import annotations
@@ -36,23 +38,25 @@ def throughput(cfg, n, workers, executor="processes"):
         shutil.rmtree(tmp)
 
 
-def serial_seconds(reps=4):
-    """Per-sample seconds without and with irregularity, runs interleaved (min over reps)."""
+def serial_seconds(reps=4, group=4):
+    """Per-sample seconds without and with irregularity, chunks of ``group`` samples run
+    interleaved (min over reps)."""
     cfgs = [slabtrack.load_config(BASE), slabtrack.load_config(IRR)]
+    n = group * (reps + 1)
     for c in cfgs:
-        evaluate(c, [0], 0, 2 * reps + 2, frozenset())  # JIT and model warm-up
+        evaluate(c, list(range(group)), 0, n, frozenset())  # JIT and model warm-up
     best = [float("inf"), float("inf")]
-    for r in range(reps):
+    for r in range(1, reps + 1):
         for k, c in enumerate(cfgs):
             t = time.perf_counter()
-            evaluate(c, [r + 1], 0, 2 * reps + 2, frozenset())
-            best[k] = min(best[k], time.perf_counter() - t)
+            evaluate(c, list(range(group * r, group * (r + 1))), 0, n, frozenset())
+            best[k] = min(best[k], (time.perf_counter() - t) / group)
     return best
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("-n", type=int, default=16, help="samples per throughput run")
+    ap.add_argument("-n", type=int, default=64, help="samples per throughput run")
     ap.add_argument("--json", default="benchmarks/results/mc.json")
     args = ap.parse_args()
     cfg = slabtrack.load_config(BASE)

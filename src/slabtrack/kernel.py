@@ -25,9 +25,23 @@ Per step (derivation in docs/theory.md):
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 HB = 7  # half bandwidth
+
+
+@intrinsic
+def fma(typingctx, x, y, z):
+    """x·y + z rounded once (LLVM ``llvm.fma.f64``; one instruction on any x86-64 with FMA3,
+    AArch64, POWER). Used explicitly, and identically in the scalar and the lane kernels, where
+    the latency of a separate multiply and add is on the critical path."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
 
 OK, DIVERGED, NO_CONVERGENCE = 0, 1, 2
 
@@ -43,26 +57,27 @@ N_ENV = 6
 def band_solve(Fw, Bw, d, b, x):
     """Solve (L Lᵀ) x = b for a banded Cholesky factor L of half-bandwidth 7.
 
-    ``Fw[8 i + k] = L[i, i-k] / L[i, i]``, ``Bw[8 i + k] = L[i+k, i] / L[i, i]`` (k = 1..7, zero
-    beyond the matrix), ``d[i] = 1 / L[i, i]``. The last seven unknowns are kept in registers
-    (a sliding window), and the scaling by 1/L_ii is folded into the factor, so the chain of
-    dependent operations per row is one multiply and one subtraction.
+    ``Fw[8 i + k] = −L[i, i-k] / L[i, i]``, ``Bw[8 i + k] = −L[i+k, i] / L[i, i]`` (k = 1..7,
+    zero beyond the matrix), ``d[i] = 1 / L[i, i]``. The last seven unknowns are kept in
+    registers (a sliding window), the scaling by 1/L_ii is folded into the (negated) factor, and
+    each term is one fused multiply–add, so the chain of dependent operations per row is a
+    single FMA.
     """
     n = b.shape[0]
     x1 = x2 = x3 = x4 = x5 = x6 = x7 = 0.0
     for i in range(n):
         o = 8 * i
-        acc = (b[i] * d[i] - Fw[o + 7] * x7 - Fw[o + 6] * x6 - Fw[o + 5] * x5 - Fw[o + 4] * x4
-               - Fw[o + 3] * x3 - Fw[o + 2] * x2)
-        xi = acc - Fw[o + 1] * x1
+        acc = fma(Fw[o + 2], x2, fma(Fw[o + 3], x3, fma(Fw[o + 4], x4, fma(Fw[o + 5], x5, fma(
+            Fw[o + 6], x6, fma(Fw[o + 7], x7, b[i] * d[i]))))))
+        xi = fma(Fw[o + 1], x1, acc)
         x[i] = xi
         x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
     x1 = x2 = x3 = x4 = x5 = x6 = x7 = 0.0
     for i in range(n - 1, -1, -1):
         o = 8 * i
-        acc = (x[i] * d[i] - Bw[o + 7] * x7 - Bw[o + 6] * x6 - Bw[o + 5] * x5 - Bw[o + 4] * x4
-               - Bw[o + 3] * x3 - Bw[o + 2] * x2)
-        xi = acc - Bw[o + 1] * x1
+        acc = fma(Bw[o + 2], x2, fma(Bw[o + 3], x3, fma(Bw[o + 4], x4, fma(Bw[o + 5], x5, fma(
+            Bw[o + 6], x6, fma(Bw[o + 7], x7, x[i] * d[i]))))))
+        xi = fma(Bw[o + 1], x1, acc)
         x[i] = xi
         x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
 
@@ -74,8 +89,8 @@ def factor_arrays(cb: np.ndarray):
     Fw = np.zeros((n, 8))
     Bw = np.zeros((n, 8))
     for k in range(1, 8):
-        Fw[k:, k] = cb[k, : n - k] * d[k:]
-        Bw[: n - k, k] = cb[k, : n - k] * d[: n - k]
+        Fw[k:, k] = -cb[k, : n - k] * d[k:]
+        Bw[: n - k, k] = -cb[k, : n - k] * d[: n - k]
     return Fw.ravel(), Bw.ravel(), d
 
 
@@ -278,17 +293,26 @@ def run_kernel(
                 g1 = G[j, gsl[j, 1] // 2, gsl[j, 1] % 2]
                 g2 = G[j, gsl[j, 2] // 2, gsl[j, 2] % 2]
                 g3 = G[j, gsl[j, 3] // 2, gsl[j, 3] % 2]
-                s0 = 0.0
-                s1 = 0.0
-                s2 = 0.0
-                s3 = 0.0
-                for i in range(lo, hi):
+                # two partial sums (even and odd rows) halve the chain of dependent additions
+                s0 = s1 = s2 = s3 = t0 = t1 = t2 = t3 = 0.0
+                for i in range(lo, hi - 1, 2):
                     ri = r[i]
-                    s0 += g0[i] * ri
-                    s1 += g1[i] * ri
-                    s2 += g2[i] * ri
-                    s3 += g3[i] * ri
-                wfree[j] = Nw[j, 0] * s0 + Nw[j, 1] * s1 + Nw[j, 2] * s2 + Nw[j, 3] * s3
+                    rn = r[i + 1]
+                    s0 = fma(g0[i], ri, s0)
+                    s1 = fma(g1[i], ri, s1)
+                    s2 = fma(g2[i], ri, s2)
+                    s3 = fma(g3[i], ri, s3)
+                    t0 = fma(g0[i + 1], rn, t0)
+                    t1 = fma(g1[i + 1], rn, t1)
+                    t2 = fma(g2[i + 1], rn, t2)
+                    t3 = fma(g3[i + 1], rn, t3)
+                if (hi - lo) % 2 == 1:
+                    ri = r[hi - 1]
+                    s0 = fma(g0[hi - 1], ri, s0)
+                    s1 = fma(g1[hi - 1], ri, s1)
+                    s2 = fma(g2[hi - 1], ri, s2)
+                    s3 = fma(g3[hi - 1], ri, s3)
+                wfree[j] = Nw[j, 0] * (s0 + t0) + Nw[j, 1] * (s1 + t1) + Nw[j, 2] * (s2 + t2) + Nw[j, 3] * (s3 + t3)
                 for i2 in range(nw):
                     b2 = 4 * ew[i2]
                     acc = 0.0

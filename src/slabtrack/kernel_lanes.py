@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from .kernel import DIVERGED, NO_CONVERGENCE, OK, S_ACC_COUNT, S_ACC_MAX, S_ACC_SQ, S_FCOUNT, S_FMAX, S_FMIN, \
-    S_FSQ, S_FSUM, S_LOSS, S_RES, _contact, _node_moment, _rail_at, _shape, _solve_small
+    S_FSQ, S_FSUM, S_LOSS, S_RES, _contact, _node_moment, _rail_at, _shape, _solve_small, fma
 
 numba.config.SLP_VECTORIZE = 1  # the lanes below are written for LLVM's SLP vectoriser
 
@@ -33,14 +33,14 @@ def band_solve_lanes(Fw, Bw, d, b, x):
         f = Fw[i]
         br = b[i]
         dr = d[i]
-        t0 = br[0] * dr[0] - f[7, 0] * w7_0 - f[6, 0] * w6_0 - f[5, 0] * w5_0 - f[4, 0] * w4_0 - f[3, 0] * w3_0 - f[2, 0] * w2_0
-        t1 = br[1] * dr[1] - f[7, 1] * w7_1 - f[6, 1] * w6_1 - f[5, 1] * w5_1 - f[4, 1] * w4_1 - f[3, 1] * w3_1 - f[2, 1] * w2_1
-        t2 = br[2] * dr[2] - f[7, 2] * w7_2 - f[6, 2] * w6_2 - f[5, 2] * w5_2 - f[4, 2] * w4_2 - f[3, 2] * w3_2 - f[2, 2] * w2_2
-        t3 = br[3] * dr[3] - f[7, 3] * w7_3 - f[6, 3] * w6_3 - f[5, 3] * w5_3 - f[4, 3] * w4_3 - f[3, 3] * w3_3 - f[2, 3] * w2_3
-        t0 = t0 - f[1, 0] * w1_0
-        t1 = t1 - f[1, 1] * w1_1
-        t2 = t2 - f[1, 2] * w1_2
-        t3 = t3 - f[1, 3] * w1_3
+        t0 = fma(f[2, 0], w2_0, fma(f[3, 0], w3_0, fma(f[4, 0], w4_0, fma(f[5, 0], w5_0, fma(f[6, 0], w6_0, fma(f[7, 0], w7_0, br[0] * dr[0]))))))
+        t1 = fma(f[2, 1], w2_1, fma(f[3, 1], w3_1, fma(f[4, 1], w4_1, fma(f[5, 1], w5_1, fma(f[6, 1], w6_1, fma(f[7, 1], w7_1, br[1] * dr[1]))))))
+        t2 = fma(f[2, 2], w2_2, fma(f[3, 2], w3_2, fma(f[4, 2], w4_2, fma(f[5, 2], w5_2, fma(f[6, 2], w6_2, fma(f[7, 2], w7_2, br[2] * dr[2]))))))
+        t3 = fma(f[2, 3], w2_3, fma(f[3, 3], w3_3, fma(f[4, 3], w4_3, fma(f[5, 3], w5_3, fma(f[6, 3], w6_3, fma(f[7, 3], w7_3, br[3] * dr[3]))))))
+        t0 = fma(f[1, 0], w1_0, t0)
+        t1 = fma(f[1, 1], w1_1, t1)
+        t2 = fma(f[1, 2], w1_2, t2)
+        t3 = fma(f[1, 3], w1_3, t3)
         xr = x[i]
         xr[0] = t0
         xr[1] = t1
@@ -58,14 +58,14 @@ def band_solve_lanes(Fw, Bw, d, b, x):
         f = Bw[i]
         xr = x[i]
         dr = d[i]
-        t0 = xr[0] * dr[0] - f[7, 0] * w7_0 - f[6, 0] * w6_0 - f[5, 0] * w5_0 - f[4, 0] * w4_0 - f[3, 0] * w3_0 - f[2, 0] * w2_0
-        t1 = xr[1] * dr[1] - f[7, 1] * w7_1 - f[6, 1] * w6_1 - f[5, 1] * w5_1 - f[4, 1] * w4_1 - f[3, 1] * w3_1 - f[2, 1] * w2_1
-        t2 = xr[2] * dr[2] - f[7, 2] * w7_2 - f[6, 2] * w6_2 - f[5, 2] * w5_2 - f[4, 2] * w4_2 - f[3, 2] * w3_2 - f[2, 2] * w2_2
-        t3 = xr[3] * dr[3] - f[7, 3] * w7_3 - f[6, 3] * w6_3 - f[5, 3] * w5_3 - f[4, 3] * w4_3 - f[3, 3] * w3_3 - f[2, 3] * w2_3
-        t0 = t0 - f[1, 0] * w1_0
-        t1 = t1 - f[1, 1] * w1_1
-        t2 = t2 - f[1, 2] * w1_2
-        t3 = t3 - f[1, 3] * w1_3
+        t0 = fma(f[2, 0], w2_0, fma(f[3, 0], w3_0, fma(f[4, 0], w4_0, fma(f[5, 0], w5_0, fma(f[6, 0], w6_0, fma(f[7, 0], w7_0, xr[0] * dr[0]))))))
+        t1 = fma(f[2, 1], w2_1, fma(f[3, 1], w3_1, fma(f[4, 1], w4_1, fma(f[5, 1], w5_1, fma(f[6, 1], w6_1, fma(f[7, 1], w7_1, xr[1] * dr[1]))))))
+        t2 = fma(f[2, 2], w2_2, fma(f[3, 2], w3_2, fma(f[4, 2], w4_2, fma(f[5, 2], w5_2, fma(f[6, 2], w6_2, fma(f[7, 2], w7_2, xr[2] * dr[2]))))))
+        t3 = fma(f[2, 3], w2_3, fma(f[3, 3], w3_3, fma(f[4, 3], w4_3, fma(f[5, 3], w5_3, fma(f[6, 3], w6_3, fma(f[7, 3], w7_3, xr[3] * dr[3]))))))
+        t0 = fma(f[1, 0], w1_0, t0)
+        t1 = fma(f[1, 1], w1_1, t1)
+        t2 = fma(f[1, 2], w1_2, t2)
+        t3 = fma(f[1, 3], w1_3, t3)
         xr[0] = t0
         xr[1] = t1
         xr[2] = t2
@@ -531,38 +531,81 @@ def run_kernel_lanes(
                 g1 = G[j, gsl[j, 1] // 2, gsl[j, 1] % 2]
                 g2 = G[j, gsl[j, 2] // 2, gsl[j, 2] % 2]
                 g3 = G[j, gsl[j, 3] // 2, gsl[j, 3] % 2]
-                s0_0 = s1_0 = s2_0 = s3_0 = 0.0
-                s0_1 = s1_1 = s2_1 = s3_1 = 0.0
-                s0_2 = s1_2 = s2_2 = s3_2 = 0.0
-                s0_3 = s1_3 = s2_3 = s3_3 = 0.0
-                for i in range(lo, hi):
+                s0_0 = s1_0 = s2_0 = s3_0 = t0_0 = t1_0 = t2_0 = t3_0 = 0.0
+                s0_1 = s1_1 = s2_1 = s3_1 = t0_1 = t1_1 = t2_1 = t3_1 = 0.0
+                s0_2 = s1_2 = s2_2 = s3_2 = t0_2 = t1_2 = t2_2 = t3_2 = 0.0
+                s0_3 = s1_3 = s2_3 = s3_3 = t0_3 = t1_3 = t2_3 = t3_3 = 0.0
+                for i in range(lo, hi - 1, 2):
                     rr = r[i]
                     q0 = g0[i]
                     q1 = g1[i]
                     q2 = g2[i]
                     q3 = g3[i]
-                    s0_0 += q0[0] * rr[0]
-                    s0_1 += q0[1] * rr[1]
-                    s0_2 += q0[2] * rr[2]
-                    s0_3 += q0[3] * rr[3]
-                    s1_0 += q1[0] * rr[0]
-                    s1_1 += q1[1] * rr[1]
-                    s1_2 += q1[2] * rr[2]
-                    s1_3 += q1[3] * rr[3]
-                    s2_0 += q2[0] * rr[0]
-                    s2_1 += q2[1] * rr[1]
-                    s2_2 += q2[2] * rr[2]
-                    s2_3 += q2[3] * rr[3]
-                    s3_0 += q3[0] * rr[0]
-                    s3_1 += q3[1] * rr[1]
-                    s3_2 += q3[2] * rr[2]
-                    s3_3 += q3[3] * rr[3]
+                    rn = r[i + 1]
+                    p0 = g0[i + 1]
+                    p1 = g1[i + 1]
+                    p2 = g2[i + 1]
+                    p3 = g3[i + 1]
+                    s0_0 = fma(q0[0], rr[0], s0_0)
+                    s0_1 = fma(q0[1], rr[1], s0_1)
+                    s0_2 = fma(q0[2], rr[2], s0_2)
+                    s0_3 = fma(q0[3], rr[3], s0_3)
+                    s1_0 = fma(q1[0], rr[0], s1_0)
+                    s1_1 = fma(q1[1], rr[1], s1_1)
+                    s1_2 = fma(q1[2], rr[2], s1_2)
+                    s1_3 = fma(q1[3], rr[3], s1_3)
+                    s2_0 = fma(q2[0], rr[0], s2_0)
+                    s2_1 = fma(q2[1], rr[1], s2_1)
+                    s2_2 = fma(q2[2], rr[2], s2_2)
+                    s2_3 = fma(q2[3], rr[3], s2_3)
+                    s3_0 = fma(q3[0], rr[0], s3_0)
+                    s3_1 = fma(q3[1], rr[1], s3_1)
+                    s3_2 = fma(q3[2], rr[2], s3_2)
+                    s3_3 = fma(q3[3], rr[3], s3_3)
+                    t0_0 = fma(p0[0], rn[0], t0_0)
+                    t0_1 = fma(p0[1], rn[1], t0_1)
+                    t0_2 = fma(p0[2], rn[2], t0_2)
+                    t0_3 = fma(p0[3], rn[3], t0_3)
+                    t1_0 = fma(p1[0], rn[0], t1_0)
+                    t1_1 = fma(p1[1], rn[1], t1_1)
+                    t1_2 = fma(p1[2], rn[2], t1_2)
+                    t1_3 = fma(p1[3], rn[3], t1_3)
+                    t2_0 = fma(p2[0], rn[0], t2_0)
+                    t2_1 = fma(p2[1], rn[1], t2_1)
+                    t2_2 = fma(p2[2], rn[2], t2_2)
+                    t2_3 = fma(p2[3], rn[3], t2_3)
+                    t3_0 = fma(p3[0], rn[0], t3_0)
+                    t3_1 = fma(p3[1], rn[1], t3_1)
+                    t3_2 = fma(p3[2], rn[2], t3_2)
+                    t3_3 = fma(p3[3], rn[3], t3_3)
+                if (hi - lo) % 2 == 1:
+                    rr = r[hi - 1]
+                    q0 = g0[hi - 1]
+                    q1 = g1[hi - 1]
+                    q2 = g2[hi - 1]
+                    q3 = g3[hi - 1]
+                    s0_0 = fma(q0[0], rr[0], s0_0)
+                    s0_1 = fma(q0[1], rr[1], s0_1)
+                    s0_2 = fma(q0[2], rr[2], s0_2)
+                    s0_3 = fma(q0[3], rr[3], s0_3)
+                    s1_0 = fma(q1[0], rr[0], s1_0)
+                    s1_1 = fma(q1[1], rr[1], s1_1)
+                    s1_2 = fma(q1[2], rr[2], s1_2)
+                    s1_3 = fma(q1[3], rr[3], s1_3)
+                    s2_0 = fma(q2[0], rr[0], s2_0)
+                    s2_1 = fma(q2[1], rr[1], s2_1)
+                    s2_2 = fma(q2[2], rr[2], s2_2)
+                    s2_3 = fma(q2[3], rr[3], s2_3)
+                    s3_0 = fma(q3[0], rr[0], s3_0)
+                    s3_1 = fma(q3[1], rr[1], s3_1)
+                    s3_2 = fma(q3[2], rr[2], s3_2)
+                    s3_3 = fma(q3[3], rr[3], s3_3)
                 n0, n1, n2, n3 = Nw[j, 0], Nw[j, 1], Nw[j, 2], Nw[j, 3]
                 wf = wfree[j]
-                wf[0] = n0 * s0_0 + n1 * s1_0 + n2 * s2_0 + n3 * s3_0
-                wf[1] = n0 * s0_1 + n1 * s1_1 + n2 * s2_1 + n3 * s3_1
-                wf[2] = n0 * s0_2 + n1 * s1_2 + n2 * s2_2 + n3 * s3_2
-                wf[3] = n0 * s0_3 + n1 * s1_3 + n2 * s2_3 + n3 * s3_3
+                wf[0] = n0 * (s0_0 + t0_0) + n1 * (s1_0 + t1_0) + n2 * (s2_0 + t2_0) + n3 * (s3_0 + t3_0)
+                wf[1] = n0 * (s0_1 + t0_1) + n1 * (s1_1 + t1_1) + n2 * (s2_1 + t2_1) + n3 * (s3_1 + t3_1)
+                wf[2] = n0 * (s0_2 + t0_2) + n1 * (s1_2 + t1_2) + n2 * (s2_2 + t2_2) + n3 * (s3_2 + t3_2)
+                wf[3] = n0 * (s0_3 + t0_3) + n1 * (s1_3 + t1_3) + n2 * (s2_3 + t2_3) + n3 * (s3_3 + t3_3)
                 for i2 in range(nw):
                     b2 = 4 * ew[i2]
                     m0, m1_, m2_, m3 = Nw[i2, 0], Nw[i2, 1], Nw[i2, 2], Nw[i2, 3]

@@ -38,7 +38,7 @@ import numpy as np
 from numba import njit
 
 from .kernel import DIVERGED, NO_CONVERGENCE, OK, S_ACC_COUNT, S_ACC_MAX, S_ACC_SQ, S_FCOUNT, S_FMAX, S_FMIN, \
-    S_FSQ, S_FSUM, S_LOSS, S_RES, _contact, _node_moment, _rail_at, _shape, _solve_small
+    S_FSQ, S_FSUM, S_LOSS, S_RES, _contact, _node_moment, _rail_at, _shape, _solve_small, fma
 
 numba.config.SLP_VECTORIZE = 1  # the lanes below are written for LLVM's SLP vectoriser
 
@@ -55,8 +55,8 @@ def band_solve_lanes(Fw, Bw, d, b, x):
         f = Fw[i]
         br = b[i]
         dr = d[i]
-        t@l = br[@l] * dr[@l] - f[7, @l] * w7_@l - f[6, @l] * w6_@l - f[5, @l] * w5_@l - f[4, @l] * w4_@l - f[3, @l] * w3_@l - f[2, @l] * w2_@l
-        t@l = t@l - f[1, @l] * w1_@l
+        t@l = fma(f[2, @l], w2_@l, fma(f[3, @l], w3_@l, fma(f[4, @l], w4_@l, fma(f[5, @l], w5_@l, fma(f[6, @l], w6_@l, fma(f[7, @l], w7_@l, br[@l] * dr[@l]))))))
+        t@l = fma(f[1, @l], w1_@l, t@l)
         xr = x[i]
         xr[@l] = t@l
         w7_@l, w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l = w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l, t@l
@@ -65,8 +65,8 @@ def band_solve_lanes(Fw, Bw, d, b, x):
         f = Bw[i]
         xr = x[i]
         dr = d[i]
-        t@l = xr[@l] * dr[@l] - f[7, @l] * w7_@l - f[6, @l] * w6_@l - f[5, @l] * w5_@l - f[4, @l] * w4_@l - f[3, @l] * w3_@l - f[2, @l] * w2_@l
-        t@l = t@l - f[1, @l] * w1_@l
+        t@l = fma(f[2, @l], w2_@l, fma(f[3, @l], w3_@l, fma(f[4, @l], w4_@l, fma(f[5, @l], w5_@l, fma(f[6, @l], w6_@l, fma(f[7, @l], w7_@l, xr[@l] * dr[@l]))))))
+        t@l = fma(f[1, @l], w1_@l, t@l)
         xr[@l] = t@l
         w7_@l, w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l = w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l, t@l
 
@@ -346,20 +346,39 @@ def run_kernel_lanes(
                 g1 = G[j, gsl[j, 1] // 2, gsl[j, 1] % 2]
                 g2 = G[j, gsl[j, 2] // 2, gsl[j, 2] % 2]
                 g3 = G[j, gsl[j, 3] // 2, gsl[j, 3] % 2]
-                s0_@l = s1_@l = s2_@l = s3_@l = 0.0
-                for i in range(lo, hi):
+                s0_@l = s1_@l = s2_@l = s3_@l = t0_@l = t1_@l = t2_@l = t3_@l = 0.0
+                for i in range(lo, hi - 1, 2):
                     rr = r[i]
                     q0 = g0[i]
                     q1 = g1[i]
                     q2 = g2[i]
                     q3 = g3[i]
-                    s0_@l += q0[@l] * rr[@l]
-                    s1_@l += q1[@l] * rr[@l]
-                    s2_@l += q2[@l] * rr[@l]
-                    s3_@l += q3[@l] * rr[@l]
+                    rn = r[i + 1]
+                    p0 = g0[i + 1]
+                    p1 = g1[i + 1]
+                    p2 = g2[i + 1]
+                    p3 = g3[i + 1]
+                    s0_@l = fma(q0[@l], rr[@l], s0_@l)
+                    s1_@l = fma(q1[@l], rr[@l], s1_@l)
+                    s2_@l = fma(q2[@l], rr[@l], s2_@l)
+                    s3_@l = fma(q3[@l], rr[@l], s3_@l)
+                    t0_@l = fma(p0[@l], rn[@l], t0_@l)
+                    t1_@l = fma(p1[@l], rn[@l], t1_@l)
+                    t2_@l = fma(p2[@l], rn[@l], t2_@l)
+                    t3_@l = fma(p3[@l], rn[@l], t3_@l)
+                if (hi - lo) % 2 == 1:
+                    rr = r[hi - 1]
+                    q0 = g0[hi - 1]
+                    q1 = g1[hi - 1]
+                    q2 = g2[hi - 1]
+                    q3 = g3[hi - 1]
+                    s0_@l = fma(q0[@l], rr[@l], s0_@l)
+                    s1_@l = fma(q1[@l], rr[@l], s1_@l)
+                    s2_@l = fma(q2[@l], rr[@l], s2_@l)
+                    s3_@l = fma(q3[@l], rr[@l], s3_@l)
                 n0, n1, n2, n3 = Nw[j, 0], Nw[j, 1], Nw[j, 2], Nw[j, 3]
                 wf = wfree[j]
-                wf[@l] = n0 * s0_@l + n1 * s1_@l + n2 * s2_@l + n3 * s3_@l
+                wf[@l] = n0 * (s0_@l + t0_@l) + n1 * (s1_@l + t1_@l) + n2 * (s2_@l + t2_@l) + n3 * (s3_@l + t3_@l)
                 for i2 in range(nw):
                     b2 = 4 * ew[i2]
                     m0, m1_, m2_, m3 = Nw[i2, 0], Nw[i2, 1], Nw[i2, 2], Nw[i2, 3]
