@@ -58,7 +58,7 @@ def test_band_solve_matches_lapack():
     cb = _factor(Kh)
     b = np.random.default_rng(1).normal(size=n)
     x = np.zeros(n)
-    kernel.band_solve(*kernel.factor_arrays(cb), b, x)
+    kernel.band_solve(kernel.factor_arrays(cb), b, x)
     ref = sla.cho_solve_banded((cb, True), b)
     assert np.allclose(x, ref, rtol=1e-12, atol=1e-14 * np.abs(ref).max())
 

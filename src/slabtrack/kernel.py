@@ -19,7 +19,7 @@ Per step (derivation in docs/theory.md):
    envelopes over the measured zone, scalar summaries, divergence check.
 
 ``K̂ = K + a1 C + a0 M`` is factorised once per realisation, outside (LAPACK ``pbtrf``);
-:func:`factor_arrays` rearranges the factor for :func:`band_solve`.
+:func:`factor_arrays` turns the Cholesky factor into the L D Lᵀ form of :func:`band_solve`.
 """
 
 from __future__ import annotations
@@ -54,63 +54,71 @@ N_ENV = 6
 
 
 @njit(cache=True)
-def band_solve(Fw, Bw, d, b, x):
-    """Solve (L Lᵀ) x = b for a banded Cholesky factor L of half-bandwidth 7.
+def band_solve(U, b, x):
+    """Solve K̂ x = b with the factor K̂ = L D Lᵀ (L unit lower triangular, half-bandwidth 7).
 
-    ``Fw[8 i + k] = −L[i, i-k] / L[i, i]``, ``Bw[8 i + k] = −L[i+k, i] / L[i, i]`` (k = 1..7,
-    zero beyond the matrix), ``d[i] = 1 / L[i, i]``. The last seven unknowns are kept in
-    registers (a sliding window), the scaling by 1/L_ii is folded into the (negated) factor, and
-    each term is one fused multiply–add, so the chain of dependent operations per row is a
-    single FMA.
+    ``U[8 (j + 7) + k] = −L[j+k, j]`` (k = 1..7, zero beyond the matrix) and
+    ``U[8 (j + 7)] = 1 / D_j``; the first seven rows of U are zero (padding, so the forward
+    sweep needs no bounds). Forward ``z_i = b_i − Σ_k L[i, i−k] z_{i−k}`` reads the factor
+    along its diagonals, backward ``x_j = z_j / D_j − Σ_k L[j+k, j] x_{j+k}`` along its rows:
+    one array serves both sweeps. The last seven unknowns are kept in registers (a sliding
+    window) and each term is one fused multiply–add, so the chain of dependent operations per
+    row is a single FMA.
     """
     n = b.shape[0]
     x1 = x2 = x3 = x4 = x5 = x6 = x7 = 0.0
     for i in range(n):
-        o = 8 * i
-        acc = fma(Fw[o + 2], x2, fma(Fw[o + 3], x3, fma(Fw[o + 4], x4, fma(Fw[o + 5], x5, fma(
-            Fw[o + 6], x6, fma(Fw[o + 7], x7, b[i] * d[i]))))))
-        xi = fma(Fw[o + 1], x1, acc)
+        o = 8 * i  # row i − 7 of the factor (padded index i)
+        acc = fma(U[o + 42], x2, fma(U[o + 35], x3, fma(U[o + 28], x4, fma(U[o + 21], x5, fma(
+            U[o + 14], x6, fma(U[o + 7], x7, b[i]))))))
+        xi = fma(U[o + 49], x1, acc)
         x[i] = xi
         x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
     x1 = x2 = x3 = x4 = x5 = x6 = x7 = 0.0
     for i in range(n - 1, -1, -1):
-        o = 8 * i
-        acc = fma(Bw[o + 2], x2, fma(Bw[o + 3], x3, fma(Bw[o + 4], x4, fma(Bw[o + 5], x5, fma(
-            Bw[o + 6], x6, fma(Bw[o + 7], x7, x[i] * d[i]))))))
-        xi = fma(Bw[o + 1], x1, acc)
+        o = 8 * (i + 7)
+        acc = fma(U[o + 2], x2, fma(U[o + 3], x3, fma(U[o + 4], x4, fma(U[o + 5], x5, fma(
+            U[o + 6], x6, fma(U[o + 7], x7, x[i] * U[o]))))))
+        xi = fma(U[o + 1], x1, acc)
         x[i] = xi
         x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
 
 
-def factor_arrays(cb: np.ndarray):
-    """(Fw, Bw, d) for :func:`band_solve` from a LAPACK lower band factor ``cb`` (8, n)."""
+def factor_arrays(cb: np.ndarray) -> np.ndarray:
+    """The array U of :func:`band_solve` from a LAPACK lower band Cholesky factor ``cb`` (8, n)
+    (``K̂ = C Cᵀ``, so ``L = C / diag(C)`` and ``D = diag(C)²``)."""
     n = cb.shape[1]
-    d = 1.0 / cb[0]
-    Fw = np.zeros((n, 8))
-    Bw = np.zeros((n, 8))
+    U = np.zeros((n + 7, 8))
+    U[7:, 0] = 1.0 / cb[0] ** 2
     for k in range(1, 8):
-        Fw[k:, k] = -cb[k, : n - k] * d[k:]
-        Bw[: n - k, k] = -cb[k, : n - k] * d[: n - k]
-    return Fw.ravel(), Bw.ravel(), d
+        U[7:7 + n - k, k] = -cb[k, : n - k] / cb[0, : n - k]
+    return U.ravel()
+
+
+@njit(cache=True)
+def w_coefficients(h):
+    """Entries of the consistent ∫NᵀN operator W on elements of length h (h/420 folded in)."""
+    c = h / 420.0
+    return (156.0 * c, 22.0 * h * c, 54.0 * c, 13.0 * h * c, 4.0 * h * h * c, 3.0 * h * h * c, 312.0 * c,
+            8.0 * h * h * c)
 
 
 @njit(cache=True)
 def apply_w(y, h, out, off):
     """out[4k+off+{0,1}] = (W y)[k] for a field y (2 per node: w, θ) on a uniform mesh."""
     nn = y.shape[0] // 2
-    c = h / 420.0
-    L1, L2 = h, h * h
+    k156, k22, k54, k13, k4, k3, k312, k8 = w_coefficients(h)
     # first node (only element 0)
-    out[off] = c * (156.0 * y[0] + 22 * L1 * y[1] + 54.0 * y[2] - 13 * L1 * y[3])
-    out[off + 1] = c * (22 * L1 * y[0] + 4 * L2 * y[1] + 13 * L1 * y[2] - 3 * L2 * y[3])
+    out[off] = fma(k156, y[0], fma(k22, y[1], fma(k54, y[2], -k13 * y[3])))
+    out[off + 1] = fma(k22, y[0], fma(k4, y[1], fma(k13, y[2], -k3 * y[3])))
     for k in range(1, nn - 1):
         wl, tl, wc, tc, wr, tr = y[2 * k - 2], y[2 * k - 1], y[2 * k], y[2 * k + 1], y[2 * k + 2], y[2 * k + 3]
-        out[4 * k + off] = c * (54.0 * (wl + wr) + 312.0 * wc + 13 * L1 * (tl - tr))
-        out[4 * k + off + 1] = c * (13 * L1 * (wr - wl) - 3 * L2 * (tl + tr) + 8 * L2 * tc)
+        out[4 * k + off] = fma(k54, wl + wr, fma(k312, wc, k13 * (tl - tr)))
+        out[4 * k + off + 1] = fma(k8, tc, fma(-k3, tl + tr, k13 * (wr - wl)))
     k = nn - 1
     wl, tl, wc, tc = y[2 * k - 2], y[2 * k - 1], y[2 * k], y[2 * k + 1]
-    out[4 * k + off] = c * (54.0 * wl + 13 * L1 * tl + 156.0 * wc - 22 * L1 * tc)
-    out[4 * k + off + 1] = c * (-13 * L1 * wl - 3 * L2 * tl - 22 * L1 * wc + 4 * L2 * tc)
+    out[4 * k + off] = fma(k54, wl, fma(k13, tl, fma(k156, wc, -k22 * tc)))
+    out[4 * k + off + 1] = fma(-k13, wl, fma(-k3, tl, fma(-k22, wc, k4 * tc)))
 
 
 @njit(cache=True)
@@ -120,12 +128,13 @@ def track_rhs(u, v, a, c, m1, m2, c1, c2, h, yr, ys, r):
     for k in range(nn):
         for d in range(2):
             ir, js = 4 * k + d, 4 * k + 2 + d
-            pr = c[0] * u[ir] + c[2] * v[ir] + c[3] * a[ir]
-            ps = c[0] * u[js] + c[2] * v[js] + c[3] * a[js]
-            qr = c[1] * u[ir] + c[4] * v[ir] + c[5] * a[ir]
-            qs = c[1] * u[js] + c[4] * v[js] + c[5] * a[js]
-            yr[2 * k + d] = m1 * pr + c1 * (qr - qs)
-            ys[2 * k + d] = m2 * ps - c1 * (qr - qs) + c2 * qs
+            pr = fma(c[3], a[ir], fma(c[2], v[ir], c[0] * u[ir]))
+            ps = fma(c[3], a[js], fma(c[2], v[js], c[0] * u[js]))
+            qr = fma(c[5], a[ir], fma(c[4], v[ir], c[1] * u[ir]))
+            qs = fma(c[5], a[js], fma(c[4], v[js], c[1] * u[js]))
+            dq = qr - qs
+            yr[2 * k + d] = fma(c1, dq, m1 * pr)
+            ys[2 * k + d] = fma(c2, qs, fma(-c1, dq, m2 * ps))
     apply_w(yr, h, r, 0)
     apply_w(ys, h, r, 2)
 
@@ -197,7 +206,7 @@ def _node_moment(u, b, node, last, h, EI):
 @njit(cache=True)
 def run_kernel(
     n_steps, dt, coef, gamma,
-    Fw, Bw, dinv, m1, m2, c1, c2, x_left, h, n_el,
+    U, m1, m2, c1, c2, x_left, h, n_el,
     x0, speed, loads, vehicle_on,
     Mv, Cv, Hv, gv, wdof,
     CH, linear, P0, d0, klin, tol, max_iter,
@@ -267,7 +276,7 @@ def run_kernel(
                         for dd in range(2):
                             unit[:] = 0.0
                             unit[4 * node + dd] = 1.0
-                            band_solve(Fw, Bw, dinv, unit, G[j, found, dd])
+                            band_solve(U, unit, G[j, found, dd])
                         slot_node[j, found] = node
                     gsl[j, 2 * nd] = 2 * found
                     gsl[j, 2 * nd + 1] = 2 * found + 1
@@ -363,7 +372,7 @@ def run_kernel(
             r[b + 1] += Nw[j, 1] * F[j]
             r[b + 4] += Nw[j, 2] * F[j]
             r[b + 5] += Nw[j, 3] * F[j]
-        band_solve(Fw, Bw, dinv, r, un)
+        band_solve(U, r, un)
         for i in range(n):
             anew = a0 * (un[i] - u[i]) - a2 * v[i] - a3 * a[i]
             v[i] += dt * ((1.0 - gamma) * a[i] + gamma * anew)

@@ -13,7 +13,8 @@ import numpy as np
 from numba import njit
 
 from .kernel import DIVERGED, NO_CONVERGENCE, OK, S_ACC_COUNT, S_ACC_MAX, S_ACC_SQ, S_FCOUNT, S_FMAX, S_FMIN, \
-    S_FSQ, S_FSUM, S_LOSS, S_RES, _contact, _node_moment, _rail_at, _shape, _solve_small, fma
+    S_FSQ, S_FSUM, S_LOSS, S_RES, _contact, _node_moment, _rail_at, _shape, _solve_small, fma, \
+    w_coefficients
 
 numba.config.SLP_VECTORIZE = 1  # the lanes below are written for LLVM's SLP vectoriser
 
@@ -21,26 +22,31 @@ LANES = 4
 
 
 @njit(cache=True, boundscheck=False)
-def band_solve_lanes(Fw, Bw, d, b, x):
-    """4 independent banded Cholesky solves, lane l with its own factor Fw[:, :, l], Bw, d
-    (as :func:`slabtrack.kernel.band_solve`, rows (n, 8, 4)); b, x (n, 4)."""
+def band_solve_lanes(U, b, x):
+    """4 independent solves, lane l with its own factor U[:, :, l] (the L D Lᵀ form of
+    :func:`slabtrack.kernel.band_solve`, rows (n + 7, 8, 4)); b, x (n, 4)."""
     n = b.shape[0]
     w1_0 = w2_0 = w3_0 = w4_0 = w5_0 = w6_0 = w7_0 = 0.0
     w1_1 = w2_1 = w3_1 = w4_1 = w5_1 = w6_1 = w7_1 = 0.0
     w1_2 = w2_2 = w3_2 = w4_2 = w5_2 = w6_2 = w7_2 = 0.0
     w1_3 = w2_3 = w3_3 = w4_3 = w5_3 = w6_3 = w7_3 = 0.0
     for i in range(n):
-        f = Fw[i]
+        f1 = U[i + 6]
+        f2 = U[i + 5]
+        f3 = U[i + 4]
+        f4 = U[i + 3]
+        f5 = U[i + 2]
+        f6 = U[i + 1]
+        f7 = U[i]
         br = b[i]
-        dr = d[i]
-        t0 = fma(f[2, 0], w2_0, fma(f[3, 0], w3_0, fma(f[4, 0], w4_0, fma(f[5, 0], w5_0, fma(f[6, 0], w6_0, fma(f[7, 0], w7_0, br[0] * dr[0]))))))
-        t1 = fma(f[2, 1], w2_1, fma(f[3, 1], w3_1, fma(f[4, 1], w4_1, fma(f[5, 1], w5_1, fma(f[6, 1], w6_1, fma(f[7, 1], w7_1, br[1] * dr[1]))))))
-        t2 = fma(f[2, 2], w2_2, fma(f[3, 2], w3_2, fma(f[4, 2], w4_2, fma(f[5, 2], w5_2, fma(f[6, 2], w6_2, fma(f[7, 2], w7_2, br[2] * dr[2]))))))
-        t3 = fma(f[2, 3], w2_3, fma(f[3, 3], w3_3, fma(f[4, 3], w4_3, fma(f[5, 3], w5_3, fma(f[6, 3], w6_3, fma(f[7, 3], w7_3, br[3] * dr[3]))))))
-        t0 = fma(f[1, 0], w1_0, t0)
-        t1 = fma(f[1, 1], w1_1, t1)
-        t2 = fma(f[1, 2], w1_2, t2)
-        t3 = fma(f[1, 3], w1_3, t3)
+        t0 = fma(f2[2, 0], w2_0, fma(f3[3, 0], w3_0, fma(f4[4, 0], w4_0, fma(f5[5, 0], w5_0, fma(f6[6, 0], w6_0, fma(f7[7, 0], w7_0, br[0]))))))
+        t1 = fma(f2[2, 1], w2_1, fma(f3[3, 1], w3_1, fma(f4[4, 1], w4_1, fma(f5[5, 1], w5_1, fma(f6[6, 1], w6_1, fma(f7[7, 1], w7_1, br[1]))))))
+        t2 = fma(f2[2, 2], w2_2, fma(f3[3, 2], w3_2, fma(f4[4, 2], w4_2, fma(f5[5, 2], w5_2, fma(f6[6, 2], w6_2, fma(f7[7, 2], w7_2, br[2]))))))
+        t3 = fma(f2[2, 3], w2_3, fma(f3[3, 3], w3_3, fma(f4[4, 3], w4_3, fma(f5[5, 3], w5_3, fma(f6[6, 3], w6_3, fma(f7[7, 3], w7_3, br[3]))))))
+        t0 = fma(f1[1, 0], w1_0, t0)
+        t1 = fma(f1[1, 1], w1_1, t1)
+        t2 = fma(f1[1, 2], w1_2, t2)
+        t3 = fma(f1[1, 3], w1_3, t3)
         xr = x[i]
         xr[0] = t0
         xr[1] = t1
@@ -55,13 +61,12 @@ def band_solve_lanes(Fw, Bw, d, b, x):
     w1_2 = w2_2 = w3_2 = w4_2 = w5_2 = w6_2 = w7_2 = 0.0
     w1_3 = w2_3 = w3_3 = w4_3 = w5_3 = w6_3 = w7_3 = 0.0
     for i in range(n - 1, -1, -1):
-        f = Bw[i]
+        f = U[i + 7]
         xr = x[i]
-        dr = d[i]
-        t0 = fma(f[2, 0], w2_0, fma(f[3, 0], w3_0, fma(f[4, 0], w4_0, fma(f[5, 0], w5_0, fma(f[6, 0], w6_0, fma(f[7, 0], w7_0, xr[0] * dr[0]))))))
-        t1 = fma(f[2, 1], w2_1, fma(f[3, 1], w3_1, fma(f[4, 1], w4_1, fma(f[5, 1], w5_1, fma(f[6, 1], w6_1, fma(f[7, 1], w7_1, xr[1] * dr[1]))))))
-        t2 = fma(f[2, 2], w2_2, fma(f[3, 2], w3_2, fma(f[4, 2], w4_2, fma(f[5, 2], w5_2, fma(f[6, 2], w6_2, fma(f[7, 2], w7_2, xr[2] * dr[2]))))))
-        t3 = fma(f[2, 3], w2_3, fma(f[3, 3], w3_3, fma(f[4, 3], w4_3, fma(f[5, 3], w5_3, fma(f[6, 3], w6_3, fma(f[7, 3], w7_3, xr[3] * dr[3]))))))
+        t0 = fma(f[2, 0], w2_0, fma(f[3, 0], w3_0, fma(f[4, 0], w4_0, fma(f[5, 0], w5_0, fma(f[6, 0], w6_0, fma(f[7, 0], w7_0, xr[0] * f[0, 0]))))))
+        t1 = fma(f[2, 1], w2_1, fma(f[3, 1], w3_1, fma(f[4, 1], w4_1, fma(f[5, 1], w5_1, fma(f[6, 1], w6_1, fma(f[7, 1], w7_1, xr[1] * f[0, 1]))))))
+        t2 = fma(f[2, 2], w2_2, fma(f[3, 2], w3_2, fma(f[4, 2], w4_2, fma(f[5, 2], w5_2, fma(f[6, 2], w6_2, fma(f[7, 2], w7_2, xr[2] * f[0, 2]))))))
+        t3 = fma(f[2, 3], w2_3, fma(f[3, 3], w3_3, fma(f[4, 3], w4_3, fma(f[5, 3], w5_3, fma(f[6, 3], w6_3, fma(f[7, 3], w7_3, xr[3] * f[0, 3]))))))
         t0 = fma(f[1, 0], w1_0, t0)
         t1 = fma(f[1, 1], w1_1, t1)
         t2 = fma(f[1, 2], w1_2, t2)
@@ -80,20 +85,19 @@ def band_solve_lanes(Fw, Bw, d, b, x):
 def apply_w_lanes(y, h, out, off):
     """:func:`slabtrack.kernel.apply_w` for 4 lanes: y (n_nodes·2, 4), out (n_dof, 4)."""
     nn = y.shape[0] // 2
-    c = h / 420.0
-    L1, L2 = h, h * h
+    k156, k22, k54, k13, k4, k3, k312, k8 = w_coefficients(h)
     y0 = y[0]
     y1 = y[1]
     y2 = y[2]
     y3 = y[3]
-    o0 = c * (156.0 * y0[0] + 22 * L1 * y1[0] + 54.0 * y2[0] - 13 * L1 * y3[0])
-    o1 = c * (156.0 * y0[1] + 22 * L1 * y1[1] + 54.0 * y2[1] - 13 * L1 * y3[1])
-    o2 = c * (156.0 * y0[2] + 22 * L1 * y1[2] + 54.0 * y2[2] - 13 * L1 * y3[2])
-    o3 = c * (156.0 * y0[3] + 22 * L1 * y1[3] + 54.0 * y2[3] - 13 * L1 * y3[3])
-    p0 = c * (22 * L1 * y0[0] + 4 * L2 * y1[0] + 13 * L1 * y2[0] - 3 * L2 * y3[0])
-    p1 = c * (22 * L1 * y0[1] + 4 * L2 * y1[1] + 13 * L1 * y2[1] - 3 * L2 * y3[1])
-    p2 = c * (22 * L1 * y0[2] + 4 * L2 * y1[2] + 13 * L1 * y2[2] - 3 * L2 * y3[2])
-    p3 = c * (22 * L1 * y0[3] + 4 * L2 * y1[3] + 13 * L1 * y2[3] - 3 * L2 * y3[3])
+    o0 = fma(k156, y0[0], fma(k22, y1[0], fma(k54, y2[0], -k13 * y3[0])))
+    o1 = fma(k156, y0[1], fma(k22, y1[1], fma(k54, y2[1], -k13 * y3[1])))
+    o2 = fma(k156, y0[2], fma(k22, y1[2], fma(k54, y2[2], -k13 * y3[2])))
+    o3 = fma(k156, y0[3], fma(k22, y1[3], fma(k54, y2[3], -k13 * y3[3])))
+    p0 = fma(k22, y0[0], fma(k4, y1[0], fma(k13, y2[0], -k3 * y3[0])))
+    p1 = fma(k22, y0[1], fma(k4, y1[1], fma(k13, y2[1], -k3 * y3[1])))
+    p2 = fma(k22, y0[2], fma(k4, y1[2], fma(k13, y2[2], -k3 * y3[2])))
+    p3 = fma(k22, y0[3], fma(k4, y1[3], fma(k13, y2[3], -k3 * y3[3])))
     ro = out[off]
     ro[0] = o0
     ro[1] = o1
@@ -111,14 +115,14 @@ def apply_w_lanes(y, h, out, off):
         ytc = y[2 * k + 1]
         yr = y[2 * k + 2]
         ytr = y[2 * k + 3]
-        o0 = c * (54.0 * (yl[0] + yr[0]) + 312.0 * yc[0] + 13 * L1 * (ytl[0] - ytr[0]))
-        o1 = c * (54.0 * (yl[1] + yr[1]) + 312.0 * yc[1] + 13 * L1 * (ytl[1] - ytr[1]))
-        o2 = c * (54.0 * (yl[2] + yr[2]) + 312.0 * yc[2] + 13 * L1 * (ytl[2] - ytr[2]))
-        o3 = c * (54.0 * (yl[3] + yr[3]) + 312.0 * yc[3] + 13 * L1 * (ytl[3] - ytr[3]))
-        p0 = c * (13 * L1 * (yr[0] - yl[0]) - 3 * L2 * (ytl[0] + ytr[0]) + 8 * L2 * ytc[0])
-        p1 = c * (13 * L1 * (yr[1] - yl[1]) - 3 * L2 * (ytl[1] + ytr[1]) + 8 * L2 * ytc[1])
-        p2 = c * (13 * L1 * (yr[2] - yl[2]) - 3 * L2 * (ytl[2] + ytr[2]) + 8 * L2 * ytc[2])
-        p3 = c * (13 * L1 * (yr[3] - yl[3]) - 3 * L2 * (ytl[3] + ytr[3]) + 8 * L2 * ytc[3])
+        o0 = fma(k54, yl[0] + yr[0], fma(k312, yc[0], k13 * (ytl[0] - ytr[0])))
+        o1 = fma(k54, yl[1] + yr[1], fma(k312, yc[1], k13 * (ytl[1] - ytr[1])))
+        o2 = fma(k54, yl[2] + yr[2], fma(k312, yc[2], k13 * (ytl[2] - ytr[2])))
+        o3 = fma(k54, yl[3] + yr[3], fma(k312, yc[3], k13 * (ytl[3] - ytr[3])))
+        p0 = fma(k8, ytc[0], fma(-k3, ytl[0] + ytr[0], k13 * (yr[0] - yl[0])))
+        p1 = fma(k8, ytc[1], fma(-k3, ytl[1] + ytr[1], k13 * (yr[1] - yl[1])))
+        p2 = fma(k8, ytc[2], fma(-k3, ytl[2] + ytr[2], k13 * (yr[2] - yl[2])))
+        p3 = fma(k8, ytc[3], fma(-k3, ytl[3] + ytr[3], k13 * (yr[3] - yl[3])))
         ro = out[4 * k + off]
         ro[0] = o0
         ro[1] = o1
@@ -134,14 +138,14 @@ def apply_w_lanes(y, h, out, off):
     ytl = y[2 * k - 1]
     yc = y[2 * k]
     ytc = y[2 * k + 1]
-    o0 = c * (54.0 * yl[0] + 13 * L1 * ytl[0] + 156.0 * yc[0] - 22 * L1 * ytc[0])
-    o1 = c * (54.0 * yl[1] + 13 * L1 * ytl[1] + 156.0 * yc[1] - 22 * L1 * ytc[1])
-    o2 = c * (54.0 * yl[2] + 13 * L1 * ytl[2] + 156.0 * yc[2] - 22 * L1 * ytc[2])
-    o3 = c * (54.0 * yl[3] + 13 * L1 * ytl[3] + 156.0 * yc[3] - 22 * L1 * ytc[3])
-    p0 = c * (-13 * L1 * yl[0] - 3 * L2 * ytl[0] - 22 * L1 * yc[0] + 4 * L2 * ytc[0])
-    p1 = c * (-13 * L1 * yl[1] - 3 * L2 * ytl[1] - 22 * L1 * yc[1] + 4 * L2 * ytc[1])
-    p2 = c * (-13 * L1 * yl[2] - 3 * L2 * ytl[2] - 22 * L1 * yc[2] + 4 * L2 * ytc[2])
-    p3 = c * (-13 * L1 * yl[3] - 3 * L2 * ytl[3] - 22 * L1 * yc[3] + 4 * L2 * ytc[3])
+    o0 = fma(k54, yl[0], fma(k13, ytl[0], fma(k156, yc[0], -k22 * ytc[0])))
+    o1 = fma(k54, yl[1], fma(k13, ytl[1], fma(k156, yc[1], -k22 * ytc[1])))
+    o2 = fma(k54, yl[2], fma(k13, ytl[2], fma(k156, yc[2], -k22 * ytc[2])))
+    o3 = fma(k54, yl[3], fma(k13, ytl[3], fma(k156, yc[3], -k22 * ytc[3])))
+    p0 = fma(-k13, yl[0], fma(-k3, ytl[0], fma(-k22, yc[0], k4 * ytc[0])))
+    p1 = fma(-k13, yl[1], fma(-k3, ytl[1], fma(-k22, yc[1], k4 * ytc[1])))
+    p2 = fma(-k13, yl[2], fma(-k3, ytl[2], fma(-k22, yc[2], k4 * ytc[2])))
+    p3 = fma(-k13, yl[3], fma(-k3, ytl[3], fma(-k22, yc[3], k4 * ytc[3])))
     ro = out[4 * k + off]
     ro[0] = o0
     ro[1] = o1
@@ -168,30 +172,34 @@ def track_rhs_lanes(u, v, a, c, m1, m2, c1, c2, h, yr, ys, r):
             us = u[js]
             vs = v[js]
             as_ = a[js]
-            pr0 = c0 * ur[0] + c2_ * vr[0] + c3 * ar[0]
-            pr1 = c0 * ur[1] + c2_ * vr[1] + c3 * ar[1]
-            pr2 = c0 * ur[2] + c2_ * vr[2] + c3 * ar[2]
-            pr3 = c0 * ur[3] + c2_ * vr[3] + c3 * ar[3]
-            ps0 = c0 * us[0] + c2_ * vs[0] + c3 * as_[0]
-            ps1 = c0 * us[1] + c2_ * vs[1] + c3 * as_[1]
-            ps2 = c0 * us[2] + c2_ * vs[2] + c3 * as_[2]
-            ps3 = c0 * us[3] + c2_ * vs[3] + c3 * as_[3]
-            qr0 = c1_ * ur[0] + c4 * vr[0] + c5 * ar[0]
-            qr1 = c1_ * ur[1] + c4 * vr[1] + c5 * ar[1]
-            qr2 = c1_ * ur[2] + c4 * vr[2] + c5 * ar[2]
-            qr3 = c1_ * ur[3] + c4 * vr[3] + c5 * ar[3]
-            qs0 = c1_ * us[0] + c4 * vs[0] + c5 * as_[0]
-            qs1 = c1_ * us[1] + c4 * vs[1] + c5 * as_[1]
-            qs2 = c1_ * us[2] + c4 * vs[2] + c5 * as_[2]
-            qs3 = c1_ * us[3] + c4 * vs[3] + c5 * as_[3]
-            gr0 = m1 * pr0 + c1 * (qr0 - qs0)
-            gr1 = m1 * pr1 + c1 * (qr1 - qs1)
-            gr2 = m1 * pr2 + c1 * (qr2 - qs2)
-            gr3 = m1 * pr3 + c1 * (qr3 - qs3)
-            gs0 = m2 * ps0 - c1 * (qr0 - qs0) + c2 * qs0
-            gs1 = m2 * ps1 - c1 * (qr1 - qs1) + c2 * qs1
-            gs2 = m2 * ps2 - c1 * (qr2 - qs2) + c2 * qs2
-            gs3 = m2 * ps3 - c1 * (qr3 - qs3) + c2 * qs3
+            pr0 = fma(c3, ar[0], fma(c2_, vr[0], c0 * ur[0]))
+            pr1 = fma(c3, ar[1], fma(c2_, vr[1], c0 * ur[1]))
+            pr2 = fma(c3, ar[2], fma(c2_, vr[2], c0 * ur[2]))
+            pr3 = fma(c3, ar[3], fma(c2_, vr[3], c0 * ur[3]))
+            ps0 = fma(c3, as_[0], fma(c2_, vs[0], c0 * us[0]))
+            ps1 = fma(c3, as_[1], fma(c2_, vs[1], c0 * us[1]))
+            ps2 = fma(c3, as_[2], fma(c2_, vs[2], c0 * us[2]))
+            ps3 = fma(c3, as_[3], fma(c2_, vs[3], c0 * us[3]))
+            qr0 = fma(c5, ar[0], fma(c4, vr[0], c1_ * ur[0]))
+            qr1 = fma(c5, ar[1], fma(c4, vr[1], c1_ * ur[1]))
+            qr2 = fma(c5, ar[2], fma(c4, vr[2], c1_ * ur[2]))
+            qr3 = fma(c5, ar[3], fma(c4, vr[3], c1_ * ur[3]))
+            qs0 = fma(c5, as_[0], fma(c4, vs[0], c1_ * us[0]))
+            qs1 = fma(c5, as_[1], fma(c4, vs[1], c1_ * us[1]))
+            qs2 = fma(c5, as_[2], fma(c4, vs[2], c1_ * us[2]))
+            qs3 = fma(c5, as_[3], fma(c4, vs[3], c1_ * us[3]))
+            dq0 = qr0 - qs0
+            dq1 = qr1 - qs1
+            dq2 = qr2 - qs2
+            dq3 = qr3 - qs3
+            gr0 = fma(c1, dq0, m1 * pr0)
+            gr1 = fma(c1, dq1, m1 * pr1)
+            gr2 = fma(c1, dq2, m1 * pr2)
+            gr3 = fma(c1, dq3, m1 * pr3)
+            gs0 = fma(c2, qs0, fma(-c1, dq0, m2 * ps0))
+            gs1 = fma(c2, qs1, fma(-c1, dq1, m2 * ps1))
+            gs2 = fma(c2, qs2, fma(-c1, dq2, m2 * ps2))
+            gs3 = fma(c2, qs3, fma(-c1, dq3, m2 * ps3))
             yrr = yr[2 * k + d]
             ysr = ys[2 * k + d]
             yrr[0] = gr0
@@ -382,7 +390,7 @@ def _envelope_end(u, v, node, last, h, EIr, EIs, c1, c2, kp, kb, emax, emin):
 @njit(cache=True, boundscheck=False)
 def run_kernel_lanes(
     n_steps, dt, coef, gamma,
-    Fw, Bw, dinv, m1, m2, c1, c2, x_left, h, n_el,
+    U, m1, m2, c1, c2, x_left, h, n_el,
     x0, speed, loads, vehicle_on,
     Mv, Cv, Hv, gv, wdof,
     CH, linear, P0, d0, klin, tol, max_iter,
@@ -395,7 +403,7 @@ def run_kernel_lanes(
     summ, loss_steps, out_int,
 ):
     """:func:`slabtrack.kernel.run_kernel` for 4 realisations (per-realisation arrays carry a
-    last axis of 4: Fw, Bw (n, 8, 4), dinv (n, 4), P0/d0/klin (nw, 4), eta_w
+    last axis of 4: U (n + 7, 8, 4), P0/d0/klin (nw, 4), eta_w
     (n_steps + 1, nw, 4), states (…, 4), records and envelopes (…, 4), kpad/kbed_node
     (nz, 4), summ (N_SUMMARY, 4), loss_steps (nw, 4), out_int (4, 4))."""
     n = u.shape[0]
@@ -460,7 +468,7 @@ def run_kernel_lanes(
                         for dd in range(2):
                             unit[:] = 0.0
                             unit[4 * node + dd, :] = 1.0
-                            band_solve_lanes(Fw, Bw, dinv, unit, G[j, found, dd])
+                            band_solve_lanes(U, unit, G[j, found, dd])
                         slot_node[j, found] = node
                     gsl[j, 2 * nd] = 2 * found
                     gsl[j, 2 * nd + 1] = 2 * found + 1
@@ -721,7 +729,7 @@ def run_kernel_lanes(
             rb5[1] = x5_1
             rb5[2] = x5_2
             rb5[3] = x5_3
-        band_solve_lanes(Fw, Bw, dinv, r, un)
+        band_solve_lanes(U, r, un)
         for i in range(n):
             unr = un[i]
             ur = u[i]

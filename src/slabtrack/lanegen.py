@@ -38,7 +38,8 @@ import numpy as np
 from numba import njit
 
 from .kernel import DIVERGED, NO_CONVERGENCE, OK, S_ACC_COUNT, S_ACC_MAX, S_ACC_SQ, S_FCOUNT, S_FMAX, S_FMIN, \
-    S_FSQ, S_FSUM, S_LOSS, S_RES, _contact, _node_moment, _rail_at, _shape, _solve_small, fma
+    S_FSQ, S_FSUM, S_LOSS, S_RES, _contact, _node_moment, _rail_at, _shape, _solve_small, fma, \
+    w_coefficients
 
 numba.config.SLP_VECTORIZE = 1  # the lanes below are written for LLVM's SLP vectoriser
 
@@ -46,26 +47,30 @@ LANES = @L
 
 
 @njit(cache=True, boundscheck=False)
-def band_solve_lanes(Fw, Bw, d, b, x):
-    """@L independent banded Cholesky solves, lane l with its own factor Fw[:, :, l], Bw, d
-    (as :func:`slabtrack.kernel.band_solve`, rows (n, 8, @L)); b, x (n, @L)."""
+def band_solve_lanes(U, b, x):
+    """@L independent solves, lane l with its own factor U[:, :, l] (the L D Lᵀ form of
+    :func:`slabtrack.kernel.band_solve`, rows (n + 7, 8, @L)); b, x (n, @L)."""
     n = b.shape[0]
     w1_@l = w2_@l = w3_@l = w4_@l = w5_@l = w6_@l = w7_@l = 0.0
     for i in range(n):
-        f = Fw[i]
+        f1 = U[i + 6]
+        f2 = U[i + 5]
+        f3 = U[i + 4]
+        f4 = U[i + 3]
+        f5 = U[i + 2]
+        f6 = U[i + 1]
+        f7 = U[i]
         br = b[i]
-        dr = d[i]
-        t@l = fma(f[2, @l], w2_@l, fma(f[3, @l], w3_@l, fma(f[4, @l], w4_@l, fma(f[5, @l], w5_@l, fma(f[6, @l], w6_@l, fma(f[7, @l], w7_@l, br[@l] * dr[@l]))))))
-        t@l = fma(f[1, @l], w1_@l, t@l)
+        t@l = fma(f2[2, @l], w2_@l, fma(f3[3, @l], w3_@l, fma(f4[4, @l], w4_@l, fma(f5[5, @l], w5_@l, fma(f6[6, @l], w6_@l, fma(f7[7, @l], w7_@l, br[@l]))))))
+        t@l = fma(f1[1, @l], w1_@l, t@l)
         xr = x[i]
         xr[@l] = t@l
         w7_@l, w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l = w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l, t@l
     w1_@l = w2_@l = w3_@l = w4_@l = w5_@l = w6_@l = w7_@l = 0.0
     for i in range(n - 1, -1, -1):
-        f = Bw[i]
+        f = U[i + 7]
         xr = x[i]
-        dr = d[i]
-        t@l = fma(f[2, @l], w2_@l, fma(f[3, @l], w3_@l, fma(f[4, @l], w4_@l, fma(f[5, @l], w5_@l, fma(f[6, @l], w6_@l, fma(f[7, @l], w7_@l, xr[@l] * dr[@l]))))))
+        t@l = fma(f[2, @l], w2_@l, fma(f[3, @l], w3_@l, fma(f[4, @l], w4_@l, fma(f[5, @l], w5_@l, fma(f[6, @l], w6_@l, fma(f[7, @l], w7_@l, xr[@l] * f[0, @l]))))))
         t@l = fma(f[1, @l], w1_@l, t@l)
         xr[@l] = t@l
         w7_@l, w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l = w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l, t@l
@@ -75,14 +80,13 @@ def band_solve_lanes(Fw, Bw, d, b, x):
 def apply_w_lanes(y, h, out, off):
     """:func:`slabtrack.kernel.apply_w` for @L lanes: y (n_nodes·2, @L), out (n_dof, @L)."""
     nn = y.shape[0] // 2
-    c = h / 420.0
-    L1, L2 = h, h * h
+    k156, k22, k54, k13, k4, k3, k312, k8 = w_coefficients(h)
     y0 = y[0]
     y1 = y[1]
     y2 = y[2]
     y3 = y[3]
-    o@l = c * (156.0 * y0[@l] + 22 * L1 * y1[@l] + 54.0 * y2[@l] - 13 * L1 * y3[@l])
-    p@l = c * (22 * L1 * y0[@l] + 4 * L2 * y1[@l] + 13 * L1 * y2[@l] - 3 * L2 * y3[@l])
+    o@l = fma(k156, y0[@l], fma(k22, y1[@l], fma(k54, y2[@l], -k13 * y3[@l])))
+    p@l = fma(k22, y0[@l], fma(k4, y1[@l], fma(k13, y2[@l], -k3 * y3[@l])))
     ro = out[off]
     ro[@l] = o@l
     ro = out[off + 1]
@@ -94,8 +98,8 @@ def apply_w_lanes(y, h, out, off):
         ytc = y[2 * k + 1]
         yr = y[2 * k + 2]
         ytr = y[2 * k + 3]
-        o@l = c * (54.0 * (yl[@l] + yr[@l]) + 312.0 * yc[@l] + 13 * L1 * (ytl[@l] - ytr[@l]))
-        p@l = c * (13 * L1 * (yr[@l] - yl[@l]) - 3 * L2 * (ytl[@l] + ytr[@l]) + 8 * L2 * ytc[@l])
+        o@l = fma(k54, yl[@l] + yr[@l], fma(k312, yc[@l], k13 * (ytl[@l] - ytr[@l])))
+        p@l = fma(k8, ytc[@l], fma(-k3, ytl[@l] + ytr[@l], k13 * (yr[@l] - yl[@l])))
         ro = out[4 * k + off]
         ro[@l] = o@l
         ro = out[4 * k + off + 1]
@@ -105,8 +109,8 @@ def apply_w_lanes(y, h, out, off):
     ytl = y[2 * k - 1]
     yc = y[2 * k]
     ytc = y[2 * k + 1]
-    o@l = c * (54.0 * yl[@l] + 13 * L1 * ytl[@l] + 156.0 * yc[@l] - 22 * L1 * ytc[@l])
-    p@l = c * (-13 * L1 * yl[@l] - 3 * L2 * ytl[@l] - 22 * L1 * yc[@l] + 4 * L2 * ytc[@l])
+    o@l = fma(k54, yl[@l], fma(k13, ytl[@l], fma(k156, yc[@l], -k22 * ytc[@l])))
+    p@l = fma(-k13, yl[@l], fma(-k3, ytl[@l], fma(-k22, yc[@l], k4 * ytc[@l])))
     ro = out[4 * k + off]
     ro[@l] = o@l
     ro = out[4 * k + off + 1]
@@ -127,12 +131,13 @@ def track_rhs_lanes(u, v, a, c, m1, m2, c1, c2, h, yr, ys, r):
             us = u[js]
             vs = v[js]
             as_ = a[js]
-            pr@l = c0 * ur[@l] + c2_ * vr[@l] + c3 * ar[@l]
-            ps@l = c0 * us[@l] + c2_ * vs[@l] + c3 * as_[@l]
-            qr@l = c1_ * ur[@l] + c4 * vr[@l] + c5 * ar[@l]
-            qs@l = c1_ * us[@l] + c4 * vs[@l] + c5 * as_[@l]
-            gr@l = m1 * pr@l + c1 * (qr@l - qs@l)
-            gs@l = m2 * ps@l - c1 * (qr@l - qs@l) + c2 * qs@l
+            pr@l = fma(c3, ar[@l], fma(c2_, vr[@l], c0 * ur[@l]))
+            ps@l = fma(c3, as_[@l], fma(c2_, vs[@l], c0 * us[@l]))
+            qr@l = fma(c5, ar[@l], fma(c4, vr[@l], c1_ * ur[@l]))
+            qs@l = fma(c5, as_[@l], fma(c4, vs[@l], c1_ * us[@l]))
+            dq@l = qr@l - qs@l
+            gr@l = fma(c1, dq@l, m1 * pr@l)
+            gs@l = fma(c2, qs@l, fma(-c1, dq@l, m2 * ps@l))
             yrr = yr[2 * k + d]
             ysr = ys[2 * k + d]
             yrr[@l] = gr@l
@@ -227,7 +232,7 @@ def _envelope_end(u, v, node, last, h, EIr, EIs, c1, c2, kp, kb, emax, emin):
 @njit(cache=True, boundscheck=False)
 def run_kernel_lanes(
     n_steps, dt, coef, gamma,
-    Fw, Bw, dinv, m1, m2, c1, c2, x_left, h, n_el,
+    U, m1, m2, c1, c2, x_left, h, n_el,
     x0, speed, loads, vehicle_on,
     Mv, Cv, Hv, gv, wdof,
     CH, linear, P0, d0, klin, tol, max_iter,
@@ -240,7 +245,7 @@ def run_kernel_lanes(
     summ, loss_steps, out_int,
 ):
     """:func:`slabtrack.kernel.run_kernel` for @L realisations (per-realisation arrays carry a
-    last axis of @L: Fw, Bw (n, 8, @L), dinv (n, @L), P0/d0/klin (nw, @L), eta_w
+    last axis of @L: U (n + 7, 8, @L), P0/d0/klin (nw, @L), eta_w
     (n_steps + 1, nw, @L), states (…, @L), records and envelopes (…, @L), kpad/kbed_node
     (nz, @L), summ (N_SUMMARY, @L), loss_steps (nw, @L), out_int (4, @L))."""
     n = u.shape[0]
@@ -305,7 +310,7 @@ def run_kernel_lanes(
                         for dd in range(2):
                             unit[:] = 0.0
                             unit[4 * node + dd, :] = 1.0
-                            band_solve_lanes(Fw, Bw, dinv, unit, G[j, found, dd])
+                            band_solve_lanes(U, unit, G[j, found, dd])
                         slot_node[j, found] = node
                     gsl[j, 2 * nd] = 2 * found
                     gsl[j, 2 * nd + 1] = 2 * found + 1
@@ -461,7 +466,7 @@ def run_kernel_lanes(
             rb1[@l] = x1_@l
             rb4[@l] = x4_@l
             rb5[@l] = x5_@l
-        band_solve_lanes(Fw, Bw, dinv, r, un)
+        band_solve_lanes(U, r, un)
         for i in range(n):
             unr = un[i]
             ur = u[i]

@@ -293,9 +293,7 @@ class _Start:
     zd: np.ndarray
     zdd: np.ndarray
     F: np.ndarray
-    Fw: np.ndarray
-    Bw: np.ndarray
-    dinv: np.ndarray
+    U: np.ndarray
     P0: np.ndarray
     d0: np.ndarray
     klin: np.ndarray
@@ -310,7 +308,7 @@ def _start(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta_column, eta, 
     eta_w, slope0 = _irregularity_at_wheels(eta, eta_column, x_steps)
     u, z, F = static_solution(model, k_bed, k_pad, eta_w[0], tol)
     cb = _factor(_stiffness(model, k_bed, k_pad) + a1 * model.C + a0 * model.M)
-    Fw, Bw, dinv = kernel.factor_arrays(cb)
+    U = kernel.factor_arrays(cb)
     P0 = F.copy()
     d0 = (P0 / model.CH) ** (2 / 3)
     klin = 1.5 * model.CH ** (2 / 3) * P0 ** (1 / 3)
@@ -323,7 +321,7 @@ def _start(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta_column, eta, 
     zd, zdd = np.zeros(nv), np.zeros(nv)
     if nv:  # wheels start rolling on the irregular rail: ż_w = v η'(x_w)
         zd[model.vehicle.wheel_dofs] = model.speed * slope0
-    return _Start(u, v, a, z, zd, zdd, F, Fw, Bw, dinv, P0, d0, klin, eta_w, obs0)
+    return _Start(u, v, a, z, zd, zdd, F, U, P0, d0, klin, eta_w, obs0)
 
 
 def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
@@ -414,13 +412,13 @@ class _KernelContext:
             self.Hv = self.Mv = self.Cv = np.zeros((0, 0))
             self.gv, self.wdof = np.zeros(0), np.zeros(0, np.int64)
 
-    def _args(self, Fw, Bw, dinv, P0, d0, klin, eta_w, state, rec, obs_max, kpad, kbed, env_max, env_min,
+    def _args(self, U, P0, d0, klin, eta_w, state, rec, obs_max, kpad, kbed, env_max, env_min,
               summ, loss, out_int):
         m, cfg = self.model, self.model.cfg
         mesh = m.mesh
         return (
             m.n_steps, m.dt, m.coef, cfg["solver"]["gamma"],
-            Fw, Bw, dinv, m.props.rail_mass, m.props.slab_mass,
+            U, m.props.rail_mass, m.props.slab_mass,
             m.props.c_pad, m.props.c_bed, mesh.x_left, mesh.element_length, mesh.n_elements,
             m.x0, m.speed, m.static_wheel_loads.astype(float), m.vehicle is not None,
             self.Mv, self.Cv, self.Hv, self.gv, self.wdof,
@@ -461,7 +459,7 @@ class _KernelContext:
         out_int = np.zeros(4, np.int64)
         obs_max = st.obs0.copy()
         state = tuple(x.copy() for x in (st.u, st.v, st.a, st.z, st.zd, st.zdd, st.F))
-        kernel.run_kernel(*self._args(st.Fw, st.Bw, st.dinv, st.P0, st.d0, st.klin, st.eta_w, state, rec, obs_max,
+        kernel.run_kernel(*self._args(st.U, st.P0, st.d0, st.klin, st.eta_w, state, rec, obs_max,
                                       np.ascontiguousarray(kpad_node[:, s]), np.ascontiguousarray(kbed_node[:, s]),
                                       env_max, env_min, summ, loss, out_int))
         self._store(out, s, rec, env_max, env_min, summ, loss, obs_max, out_int)
@@ -482,7 +480,7 @@ class _KernelContext:
             return aligned(np.stack(arrs, axis=-1))
 
         n = self.model.mesh.n_dof
-        Fw, Bw = stack("Fw", (n, 8)), stack("Bw", (n, 8))
+        U = stack("U", (n + 7, 8))
         state = tuple(stack(k) for k in ("u", "v", "a", "z", "zd", "zdd")) + (stack("F"),)
         rec = [aligned(x) for x in self._records(out, lane_of)]
         env_max = aligned(np.full(out.env_max.shape[:2] + (LANES,), -np.inf))
@@ -492,7 +490,7 @@ class _KernelContext:
         loss = np.zeros((nw, LANES), np.int64)
         out_int = np.zeros((4, LANES), np.int64)
         obs_max = stack("obs0")
-        run_kernel_lanes(*self._args(Fw, Bw, stack("dinv"), stack("P0"), stack("d0"), stack("klin"), stack("eta_w"),
+        run_kernel_lanes(*self._args(U, stack("P0"), stack("d0"), stack("klin"), stack("eta_w"),
                                      state, rec, obs_max, aligned(kpad_node[:, lane_of]),
                                      aligned(kbed_node[:, lane_of]), env_max, env_min, summ, loss, out_int))
         k = len(members)
