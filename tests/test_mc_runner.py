@@ -150,7 +150,7 @@ def test_bad_arguments_are_config_errors(tmp_path, kwargs, key, text):
 
 
 def test_default_chunk_size():
-    assert default_chunk_size(36, 2) == 8  # ceil(36 / 8) = 5, rounded up to whole lane groups
+    assert default_chunk_size(200, 2) == 8  # ceil(200 / 32) = 7, rounded up to whole lane groups
     assert default_chunk_size(3, 8) == 4
     assert default_chunk_size(16, 2) == 4
     assert default_chunk_size(100_000, 4) == 64

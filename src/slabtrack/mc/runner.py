@@ -40,18 +40,19 @@ class ExecutorFailure(RuntimeError):
 
 
 def default_chunk_size(remaining: int, n_workers: int) -> int:
-    """``ceil(remaining / (4 * n_workers))`` rounded up to a multiple of the lane count of the
+    """``ceil(remaining / (16 * n_workers))`` rounded up to a multiple of the lane count of the
     compiled kernel (4 realisations advance together) and clipped to ``[4, 64]``.
 
-    Four chunks per worker keep every worker busy until close to the end (a slow chunk
-    delays the finish by at most a quarter of one worker's share) and make the progress bar
-    move; the upper bound keeps the work lost by an interruption and the memory of a chunk
-    result small, and the per-chunk overhead (pickling, one store write) stays negligible
-    against samples that take milliseconds or more.
+    Sixteen chunks per worker keep every worker busy until close to the end: the last chunk to
+    finish delays the run by at most 1/16 of one worker's share (with four chunks per worker,
+    rounded up to whole lane groups, one worker ran 112 of 200 samples: 30 s instead of 26 s,
+    measured). They also make the progress bar move; the upper bound keeps the work lost by an
+    interruption and the memory of a chunk result small, and the per-chunk overhead (pickling,
+    one store write, ≈ 10 ms) stays small against a lane group of ≈ 1 s.
     """
     from slabtrack.lanegen import LANES  # light import: no numba in the runner
 
-    size = math.ceil(max(1, math.ceil(remaining / (4 * max(1, n_workers)))) / LANES) * LANES
+    size = math.ceil(max(1, math.ceil(remaining / (16 * max(1, n_workers)))) / LANES) * LANES
     return int(min(MAX_DEFAULT_CHUNK, size))
 
 
