@@ -2,12 +2,13 @@
 extensions, h = 0.25 m, dt = 1e-4 s, iid normal bed, CoV 0.2), with 1 and 2 workers, and the
 cost of adding a random rail irregularity (German low interference, 1–80 m).
 
-    .venv/bin/python benchmarks/bench_mc.py [-n 64] [--json benchmarks/results/mc.json]
+    .venv/bin/python benchmarks/bench_mc.py [-n 200] [--json benchmarks/results/mc.json]
 
 Prints samples/s for each case (wall time of the whole run, pool start-up and store writes
-included); serial per-sample times with and without irregularity are measured on chunks of 4
-samples (one lane group) interleaved in the same process (best of 4), so their ratio is
-robust to the load.
+included, and the start-up cost from a run of one lane group per worker); the lane kernel
+against the scalar kernel (four realisations, interleaved, best of 3, same process); serial
+per-sample times with and without irregularity on chunks of 4 samples (one lane group),
+interleaved in the same process (best of 4), so their ratio is robust to the load.
 """
 
 from __future__ import annotations
@@ -54,17 +55,47 @@ def serial_seconds(reps=4, group=4):
     return best
 
 
+def lanes_vs_scalar(reps=3):
+    """µs per realisation and step: 4 realisations through the lane kernel, one through the
+    scalar kernel, interleaved in this process (best of ``reps``)."""
+    import numpy as np
+
+    from slabtrack.solver import build_model, run_batch
+
+    model = build_model(slabtrack.load_config(None))
+    rng = np.random.default_rng(0)
+    k = model.props.k_bed[None, :] * rng.uniform(0.7, 1.3, size=(4, model.mesh.n_elements))
+    run_batch(model, k[:1], record=False)
+    run_batch(model, k, record=False)
+    best = {"scalar": float("inf"), "lanes": float("inf")}
+    for _ in range(reps):
+        t = time.perf_counter()
+        run_batch(model, k[:1], record=False)
+        best["scalar"] = min(best["scalar"], time.perf_counter() - t)
+        t = time.perf_counter()
+        run_batch(model, k, record=False)
+        best["lanes"] = min(best["lanes"], (time.perf_counter() - t) / 4)
+    return {name: 1e6 * v / model.n_steps for name, v in best.items()}
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("-n", type=int, default=64, help="samples per throughput run")
+    ap.add_argument("-n", type=int, default=200, help="samples per throughput run")
     ap.add_argument("--json", default="benchmarks/results/mc.json")
     args = ap.parse_args()
     cfg = slabtrack.load_config(BASE)
     out = {"n_samples": args.n, "cores": os.cpu_count()}
     throughput(cfg, 2, 1)  # warm the on-disk JIT cache
+    us = lanes_vs_scalar()
+    out.update(scalar_us_per_step=us["scalar"], lanes_us_per_realisation_step=us["lanes"],
+               lanes_speedup=us["scalar"] / us["lanes"])
+    t8 = 8 / throughput(cfg, 8, None)  # one lane group per worker: mostly pool start-up
     out["samples_per_s_1_worker"] = throughput(cfg, args.n, 1)
     out["samples_per_s_2_workers"] = throughput(cfg, args.n, 2)
     out["samples_per_s_default"] = throughput(cfg, args.n, None)
+    out["wall_s_8_samples_default"] = t8
+    # marginal throughput of the default executor, pool start-up removed: (n − 8) / (T_n − T_8)
+    out["samples_per_s_default_steady"] = (args.n - 8) / (args.n / out["samples_per_s_default"] - t8)
     s0, s1 = serial_seconds()
     out.update(serial_s_per_sample=s0, serial_s_per_sample_irregularity=s1, irregularity_overhead=s1 / s0 - 1)
     for k, v in out.items():

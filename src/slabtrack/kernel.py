@@ -65,21 +65,56 @@ def band_solve(U, b, x):
     window) and each term is one fused multiply–add, so the chain of dependent operations per
     row is a single FMA.
     """
-    n = b.shape[0]
+    nn = b.shape[0] // 4
     x1 = x2 = x3 = x4 = x5 = x6 = x7 = 0.0
-    for i in range(n):
-        o = 8 * i  # row i − 7 of the factor (padded index i)
-        acc = fma(U[o + 42], x2, fma(U[o + 35], x3, fma(U[o + 28], x4, fma(U[o + 21], x5, fma(
-            U[o + 14], x6, fma(U[o + 7], x7, b[i]))))))
-        xi = fma(U[o + 49], x1, acc)
+    for m in range(nn):
+        # row 4m + q couples back to node m − 1 only: q + 4 terms (the factor is exactly zero
+        # outside this profile, so the other terms are skipped)
+        i = 4 * m
+        o = 8 * i  # U[o + 8 (7 − k) + k] = −L[i, i − k]
+        xi = fma(U[o + 49], x1, fma(U[o + 42], x2, fma(U[o + 35], x3, fma(U[o + 28], x4, b[i]))))
+        x[i] = xi
+        x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
+        i += 1
+        o += 8
+        xi = fma(U[o + 49], x1, fma(U[o + 42], x2, fma(U[o + 35], x3, fma(U[o + 28], x4, fma(U[o + 21], x5, b[i])))))
+        x[i] = xi
+        x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
+        i += 1
+        o += 8
+        xi = fma(U[o + 49], x1, fma(U[o + 42], x2, fma(U[o + 35], x3, fma(U[o + 28], x4, fma(
+            U[o + 21], x5, fma(U[o + 14], x6, b[i]))))))
+        x[i] = xi
+        x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
+        i += 1
+        o += 8
+        xi = fma(U[o + 49], x1, fma(U[o + 42], x2, fma(U[o + 35], x3, fma(U[o + 28], x4, fma(
+            U[o + 21], x5, fma(U[o + 14], x6, fma(U[o + 7], x7, b[i])))))))
         x[i] = xi
         x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
     x1 = x2 = x3 = x4 = x5 = x6 = x7 = 0.0
-    for i in range(n - 1, -1, -1):
+    for m in range(nn - 1, -1, -1):
+        # column 4m + q has 7 − q terms below the diagonal
+        i = 4 * m + 3
         o = 8 * (i + 7)
-        acc = fma(U[o + 2], x2, fma(U[o + 3], x3, fma(U[o + 4], x4, fma(U[o + 5], x5, fma(
-            U[o + 6], x6, fma(U[o + 7], x7, x[i] * U[o]))))))
-        xi = fma(U[o + 1], x1, acc)
+        xi = fma(U[o + 1], x1, fma(U[o + 2], x2, fma(U[o + 3], x3, fma(U[o + 4], x4, x[i] * U[o]))))
+        x[i] = xi
+        x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
+        i -= 1
+        o -= 8
+        xi = fma(U[o + 1], x1, fma(U[o + 2], x2, fma(U[o + 3], x3, fma(U[o + 4], x4, fma(U[o + 5], x5, x[i] * U[o])))))
+        x[i] = xi
+        x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
+        i -= 1
+        o -= 8
+        xi = fma(U[o + 1], x1, fma(U[o + 2], x2, fma(U[o + 3], x3, fma(U[o + 4], x4, fma(
+            U[o + 5], x5, fma(U[o + 6], x6, x[i] * U[o]))))))
+        x[i] = xi
+        x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
+        i -= 1
+        o -= 8
+        xi = fma(U[o + 1], x1, fma(U[o + 2], x2, fma(U[o + 3], x3, fma(U[o + 4], x4, fma(
+            U[o + 5], x5, fma(U[o + 6], x6, fma(U[o + 7], x7, x[i] * U[o])))))))
         x[i] = xi
         x7, x6, x5, x4, x3, x2, x1 = x6, x5, x4, x3, x2, x1, xi
 

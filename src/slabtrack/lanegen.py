@@ -11,9 +11,10 @@ lanes into one SIMD register. The template keeps one line per operation: a line 
 ``@l`` is repeated for each lane with ``@l`` replaced by 0 … LANES−1; ``@L`` is LANES.
 
 Every lane performs exactly the operations of :func:`slabtrack.kernel.run_kernel` in the same
-order (no fast-math, no FMA contraction), so a lane's result is bit-identical to the scalar
-kernel's for the same realisation, whatever the other lanes hold. A test checks this, and that
-the committed file equals the generator's output.
+order (no fast-math; fused multiply–adds only where both kernels call :func:`slabtrack.kernel.fma`),
+so a lane's result is bit-identical to the scalar kernel's for the same realisation, whatever the
+other lanes hold. A test checks this, and that the committed file equals the generator's output.
+Design and measurements: docs/theory.md §6.5, docs/performance.md.
 """
 
 from __future__ import annotations
@@ -50,100 +51,65 @@ LANES = @L
 def band_solve_lanes(U, b, x):
     """@L independent solves, lane l with its own factor U[:, :, l] (the L D Lᵀ form of
     :func:`slabtrack.kernel.band_solve`, rows (n + 7, 8, @L)); b, x (n, @L)."""
-    n = b.shape[0]
+    nn = b.shape[0] // 4
     w1_@l = w2_@l = w3_@l = w4_@l = w5_@l = w6_@l = w7_@l = 0.0
-    for i in range(n):
-        f1 = U[i + 6]
-        f2 = U[i + 5]
-        f3 = U[i + 4]
-        f4 = U[i + 3]
-        f5 = U[i + 2]
-        f6 = U[i + 1]
-        f7 = U[i]
-        br = b[i]
-        t@l = fma(f2[2, @l], w2_@l, fma(f3[3, @l], w3_@l, fma(f4[4, @l], w4_@l, fma(f5[5, @l], w5_@l, fma(f6[6, @l], w6_@l, fma(f7[7, @l], w7_@l, br[@l]))))))
-        t@l = fma(f1[1, @l], w1_@l, t@l)
-        xr = x[i]
-        xr[@l] = t@l
-        w7_@l, w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l = w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l, t@l
+    for m in range(nn):
+@FORWARD@
     w1_@l = w2_@l = w3_@l = w4_@l = w5_@l = w6_@l = w7_@l = 0.0
-    for i in range(n - 1, -1, -1):
-        f = U[i + 7]
-        xr = x[i]
-        t@l = fma(f[2, @l], w2_@l, fma(f[3, @l], w3_@l, fma(f[4, @l], w4_@l, fma(f[5, @l], w5_@l, fma(f[6, @l], w6_@l, fma(f[7, @l], w7_@l, xr[@l] * f[0, @l]))))))
-        t@l = fma(f[1, @l], w1_@l, t@l)
-        xr[@l] = t@l
-        w7_@l, w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l = w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l, t@l
-
+    for m in range(nn - 1, -1, -1):
+@BACKWARD@
 
 @njit(cache=True, boundscheck=False)
-def apply_w_lanes(y, h, out, off):
-    """:func:`slabtrack.kernel.apply_w` for @L lanes: y (n_nodes·2, @L), out (n_dof, @L)."""
-    nn = y.shape[0] // 2
-    k156, k22, k54, k13, k4, k3, k312, k8 = w_coefficients(h)
-    y0 = y[0]
-    y1 = y[1]
-    y2 = y[2]
-    y3 = y[3]
-    o@l = fma(k156, y0[@l], fma(k22, y1[@l], fma(k54, y2[@l], -k13 * y3[@l])))
-    p@l = fma(k22, y0[@l], fma(k4, y1[@l], fma(k13, y2[@l], -k3 * y3[@l])))
-    ro = out[off]
-    ro[@l] = o@l
-    ro = out[off + 1]
-    ro[@l] = p@l
-    for k in range(1, nn - 1):
-        yl = y[2 * k - 2]
-        ytl = y[2 * k - 1]
-        yc = y[2 * k]
-        ytc = y[2 * k + 1]
-        yr = y[2 * k + 2]
-        ytr = y[2 * k + 3]
-        o@l = fma(k54, yl[@l] + yr[@l], fma(k312, yc[@l], k13 * (ytl[@l] - ytr[@l])))
-        p@l = fma(k8, ytc[@l], fma(-k3, ytl[@l] + ytr[@l], k13 * (yr[@l] - yl[@l])))
-        ro = out[4 * k + off]
-        ro[@l] = o@l
-        ro = out[4 * k + off + 1]
-        ro[@l] = p@l
-    k = nn - 1
-    yl = y[2 * k - 2]
-    ytl = y[2 * k - 1]
-    yc = y[2 * k]
-    ytc = y[2 * k + 1]
-    o@l = fma(k54, yl[@l], fma(k13, ytl[@l], fma(k156, yc[@l], -k22 * ytc[@l])))
-    p@l = fma(-k13, yl[@l], fma(-k3, ytl[@l], fma(-k22, yc[@l], k4 * ytc[@l])))
-    ro = out[4 * k + off]
-    ro[@l] = o@l
-    ro = out[4 * k + off + 1]
-    ro[@l] = p@l
-
-
-@njit(cache=True, boundscheck=False)
-def track_rhs_lanes(u, v, a, c, m1, m2, c1, c2, h, yr, ys, r):
-    """:func:`slabtrack.kernel.track_rhs` for @L lanes (arrays (…, @L))."""
+def track_rhs_lanes(u, v, a, c, m1, m2, c1, c2, h, r):
+    """:func:`slabtrack.kernel.track_rhs` for @L lanes (arrays (…, @L)) in one pass: the nodal
+    fields y of nodes k − 1, k, k + 1 are kept in registers (A, B, C) instead of being stored
+    and re-read; the same expressions, so the same bits."""
     nn = u.shape[0] // 4
     c0, c1_, c2_, c3, c4, c5 = c[0], c[1], c[2], c[3], c[4], c[5]
-    for k in range(nn):
-        for d in range(2):
-            ir, js = 4 * k + d, 4 * k + 2 + d
-            ur = u[ir]
-            vr = v[ir]
-            ar = a[ir]
-            us = u[js]
-            vs = v[js]
-            as_ = a[js]
-            pr@l = fma(c3, ar[@l], fma(c2_, vr[@l], c0 * ur[@l]))
-            ps@l = fma(c3, as_[@l], fma(c2_, vs[@l], c0 * us[@l]))
-            qr@l = fma(c5, ar[@l], fma(c4, vr[@l], c1_ * ur[@l]))
-            qs@l = fma(c5, as_[@l], fma(c4, vs[@l], c1_ * us[@l]))
-            dq@l = qr@l - qs@l
-            gr@l = fma(c1, dq@l, m1 * pr@l)
-            gs@l = fma(c2, qs@l, fma(-c1, dq@l, m2 * ps@l))
-            yrr = yr[2 * k + d]
-            ysr = ys[2 * k + d]
-            yrr[@l] = gr@l
-            ysr[@l] = gs@l
-    apply_w_lanes(yr, h, r, 0)
-    apply_w_lanes(ys, h, r, 2)
+    k156, k22, k54, k13, k4, k3, k312, k8 = w_coefficients(h)
+@Y(A, 0)@
+@Y(B, 1)@
+    o@l = fma(k156, Arw@l, fma(k22, Art@l, fma(k54, Brw@l, -k13 * Brt@l)))
+    p@l = fma(k22, Arw@l, fma(k4, Art@l, fma(k13, Brw@l, -k3 * Brt@l)))
+    os@l = fma(k156, Asw@l, fma(k22, Ast@l, fma(k54, Bsw@l, -k13 * Bst@l)))
+    ps@l = fma(k22, Asw@l, fma(k4, Ast@l, fma(k13, Bsw@l, -k3 * Bst@l)))
+    r0 = r[0]
+    r1 = r[1]
+    r2 = r[2]
+    r3 = r[3]
+    r0[@l] = o@l
+    r1[@l] = p@l
+    r2[@l] = os@l
+    r3[@l] = ps@l
+    for k in range(1, nn - 1):
+@Y(C, k + 1)@
+        o@l = fma(k54, Arw@l + Crw@l, fma(k312, Brw@l, k13 * (Art@l - Crt@l)))
+        p@l = fma(k8, Brt@l, fma(-k3, Art@l + Crt@l, k13 * (Crw@l - Arw@l)))
+        os@l = fma(k54, Asw@l + Csw@l, fma(k312, Bsw@l, k13 * (Ast@l - Cst@l)))
+        ps@l = fma(k8, Bst@l, fma(-k3, Ast@l + Cst@l, k13 * (Csw@l - Asw@l)))
+        r0 = r[4 * k]
+        r1 = r[4 * k + 1]
+        r2 = r[4 * k + 2]
+        r3 = r[4 * k + 3]
+        r0[@l] = o@l
+        r1[@l] = p@l
+        r2[@l] = os@l
+        r3[@l] = ps@l
+        Arw@l, Art@l, Asw@l, Ast@l = Brw@l, Brt@l, Bsw@l, Bst@l
+        Brw@l, Brt@l, Bsw@l, Bst@l = Crw@l, Crt@l, Csw@l, Cst@l
+    k = nn - 1
+    o@l = fma(k54, Arw@l, fma(k13, Art@l, fma(k156, Brw@l, -k22 * Brt@l)))
+    p@l = fma(-k13, Arw@l, fma(-k3, Art@l, fma(-k22, Brw@l, k4 * Brt@l)))
+    os@l = fma(k54, Asw@l, fma(k13, Ast@l, fma(k156, Bsw@l, -k22 * Bst@l)))
+    ps@l = fma(-k13, Asw@l, fma(-k3, Ast@l, fma(-k22, Bsw@l, k4 * Bst@l)))
+    r0 = r[4 * k]
+    r1 = r[4 * k + 1]
+    r2 = r[4 * k + 2]
+    r3 = r[4 * k + 3]
+    r0[@l] = o@l
+    r1[@l] = p@l
+    r2[@l] = os@l
+    r3[@l] = ps@l
 
 
 @njit(cache=True, boundscheck=False)
@@ -253,8 +219,6 @@ def run_kernel_lanes(
     nv = Mv.shape[0]
     r = np.zeros((n, @L))
     un = np.zeros((n, @L))
-    yr = np.zeros((n // 2, @L))
-    ys = np.zeros((n // 2, @L))
     G = np.zeros((nw, 2, 2, n, @L))
     slot_node = -np.ones((nw, 2), dtype=np.int64)
     unit = np.zeros((n, @L))
@@ -289,7 +253,7 @@ def run_kernel_lanes(
 
     for step in range(1, n_steps + 1):
         t = step * dt
-        track_rhs_lanes(u, v, a, coef, m1, m2, c1, c2, h, yr, ys, r)
+        track_rhs_lanes(u, v, a, coef, m1, m2, c1, c2, h, r)
         for j in range(nw):
             tt = (x0[j] + speed * t - x_left) / h
             e = int(np.floor(tt))
@@ -574,6 +538,54 @@ def run_kernel_lanes(
 '''
 
 
+def _forward_rows() -> str:
+    """Forward sweep of node m: row 4m + q has q + 4 off-diagonal terms (the profile of a matrix
+    coupling whole nodes; the factor is exactly zero outside it, so the terms are skipped)."""
+    out = []
+    for q in range(4):
+        out.append(f"        i = 4 * m + {q}")
+        out += [f"        f{k} = U[i + {7 - k}]" for k in range(1, q + 5)]
+        expr = "br[@l]"
+        for k in range(q + 4, 1, -1):
+            expr = f"fma(f{k}[{k}, @l], w{k}_@l, {expr})"
+        out += ["        br = b[i]", f"        t@l = {expr}", "        t@l = fma(f1[1, @l], w1_@l, t@l)",
+                "        xr = x[i]", "        xr[@l] = t@l", _ROTATE]
+    return "\n".join(out)
+
+
+def _y_block(P: str, node: str) -> str:
+    """Template lines computing the nodal fields y (rail w, θ; slab w, θ) of ``node`` into
+    variables ``{P}rw@l, {P}rt@l, {P}sw@l, {P}st@l`` (expressions of kernel.track_rhs)."""
+    ind = "        " if P == "C" else "    "
+    out = [f"{ind}i0 = 4 * ({node})"]
+    for d, t in ((0, "w"), (1, "t")):
+        out += [f"{ind}ur = u[i0 + {d}]", f"{ind}vr = v[i0 + {d}]", f"{ind}ar = a[i0 + {d}]",
+                f"{ind}us = u[i0 + {2 + d}]", f"{ind}vs = v[i0 + {2 + d}]", f"{ind}as_ = a[i0 + {2 + d}]",
+                f"{ind}pr@l = fma(c3, ar[@l], fma(c2_, vr[@l], c0 * ur[@l]))",
+                f"{ind}ps@l = fma(c3, as_[@l], fma(c2_, vs[@l], c0 * us[@l]))",
+                f"{ind}qr@l = fma(c5, ar[@l], fma(c4, vr[@l], c1_ * ur[@l]))",
+                f"{ind}qs@l = fma(c5, as_[@l], fma(c4, vs[@l], c1_ * us[@l]))",
+                f"{ind}dq@l = qr@l - qs@l",
+                f"{ind}{P}r{t}@l = fma(c1, dq@l, m1 * pr@l)",
+                f"{ind}{P}s{t}@l = fma(c2, qs@l, fma(-c1, dq@l, m2 * ps@l))"]
+    return "\n".join(out)
+
+
+def _backward_rows() -> str:
+    """Backward sweep of node m: column 4m + q has 7 − q terms below the diagonal."""
+    out = []
+    for q in range(3, -1, -1):
+        out += [f"        i = 4 * m + {q}", "        f = U[i + 7]", "        xr = x[i]"]
+        expr = "xr[@l] * f[0, @l]"
+        for k in range(7 - q, 1, -1):
+            expr = f"fma(f[{k}, @l], w{k}_@l, {expr})"
+        out += [f"        t@l = {expr}", "        t@l = fma(f[1, @l], w1_@l, t@l)", "        xr[@l] = t@l", _ROTATE]
+    return "\n".join(out)
+
+
+_ROTATE = "        w7_@l, w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l = w6_@l, w5_@l, w4_@l, w3_@l, w2_@l, w1_@l, t@l"
+
+
 def expand(template: str, lanes: int) -> str:
     """Repeat every line containing ``@l`` once per lane; replace ``@L`` by the lane count."""
     out = []
@@ -586,7 +598,9 @@ def expand(template: str, lanes: int) -> str:
 
 
 def generated_source(lanes: int = LANES) -> str:
-    return expand(TEMPLATE, lanes)
+    text = TEMPLATE.replace("@FORWARD@", _forward_rows()).replace("@BACKWARD@", _backward_rows())
+    text = text.replace("@Y(A, 0)@", _y_block("A", "0")).replace("@Y(B, 1)@", _y_block("B", "1"))
+    return expand(text.replace("@Y(C, k + 1)@", _y_block("C", "k + 1")), lanes)
 
 
 def main() -> None:
