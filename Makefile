@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= out
 # samples per Monte Carlo cell of the paper study (120 cells: 60 per bed rule)
-N ?= 10
+N ?= 32
 EXECUTOR ?= processes
 SCHEDULER ?=
 STUDY_OPTS = -n $(N) --executor $(EXECUTOR) $(if $(SCHEDULER),--scheduler $(SCHEDULER)) --resume
