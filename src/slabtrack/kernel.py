@@ -183,6 +183,31 @@ def _shape(xi, h, N):
 
 
 @njit(cache=True)
+def wheel_elements(x0, vt, x_left, h, n_el, ew, Nw):
+    """Element ``ew[j]`` and shape functions ``Nw[j]`` of every wheel, at x0[j] + vt on a mesh
+    starting at x_left."""
+    for j in range(x0.shape[0]):
+        tt = (x0[j] + vt - x_left) / h
+        e = int(np.floor(tt))
+        e = min(max(e, 0), n_el - 1)
+        ew[j] = e
+        _shape(tt - e, h, Nw[j])
+
+
+@njit(cache=True)
+def column_slot(slot_node, j, e, nd):
+    """Slot (0 or 1) holding the cached K̂⁻¹ columns of node e + nd for wheel j on element e, and
+    whether they must be solved into it now (the slot of the node left behind is reused)."""
+    node = e + nd
+    for sl in range(2):
+        if slot_node[j, sl] == node:
+            return sl, False
+    found = 1 if slot_node[j, 0] == e + 1 - nd else 0
+    slot_node[j, found] = node
+    return found, True
+
+
+@njit(cache=True)
 def _solve_small(A, b, n):
     """Gaussian elimination with partial pivoting, in place; solution in b."""
     for k in range(n):
@@ -291,28 +316,17 @@ def run_kernel(
     for step in range(1, n_steps + 1):
         t = step * dt
         track_rhs(u, v, a, coef, m1, m2, c1, c2, h, yr, ys, r)
-        for j in range(nw):
-            tt = (x0[j] + speed * t - x_left) / h
-            e = int(np.floor(tt))
-            e = min(max(e, 0), n_el - 1)
-            ew[j] = e
-            _shape(tt - e, h, Nw[j])
+        wheel_elements(x0, speed * t, x_left, h, n_el, ew, Nw)
         if vehicle_on:
             # columns of K̂⁻¹ for the rail DOFs of each wheel's element
             for j in range(nw):
                 for nd in range(2):
-                    node = ew[j] + nd
-                    found = -1
-                    for sl in range(2):
-                        if slot_node[j, sl] == node:
-                            found = sl
-                    if found < 0:
-                        found = 1 if slot_node[j, 0] == ew[j] + 1 - nd else 0
+                    found, new = column_slot(slot_node, j, ew[j], nd)
+                    if new:
                         for dd in range(2):
                             unit[:] = 0.0
-                            unit[4 * node + dd] = 1.0
+                            unit[4 * (ew[j] + nd) + dd] = 1.0
                             band_solve(U, unit, G[j, found, dd])
-                        slot_node[j, found] = node
                     gsl[j, 2 * nd] = 2 * found
                     gsl[j, 2 * nd + 1] = 2 * found + 1
             # vehicle free response

@@ -39,8 +39,8 @@ import numpy as np
 from numba import njit
 
 from .kernel import DIVERGED, NO_CONVERGENCE, OK, S_ACC_COUNT, S_ACC_MAX, S_ACC_SQ, S_FCOUNT, S_FMAX, S_FMIN, \
-    S_FSQ, S_FSUM, S_LOSS, S_RES, _contact, _node_moment, _rail_at, _shape, _solve_small, fma, \
-    w_coefficients
+    S_FSQ, S_FSUM, S_LOSS, S_RES, _contact, _node_moment, _rail_at, _solve_small, column_slot, fma, \
+    w_coefficients, wheel_elements
 
 numba.config.SLP_VECTORIZE = 1  # the lanes below are written for LLVM's SLP vectoriser
 
@@ -254,28 +254,17 @@ def run_kernel_lanes(
     for step in range(1, n_steps + 1):
         t = step * dt
         track_rhs_lanes(u, v, a, coef, m1, m2, c1, c2, h, r)
-        for j in range(nw):
-            tt = (x0[j] + speed * t - x_left) / h
-            e = int(np.floor(tt))
-            e = min(max(e, 0), n_el - 1)
-            ew[j] = e
-            _shape(tt - e, h, Nw[j])
+        wheel_elements(x0, speed * t, x_left, h, n_el, ew, Nw)
         if vehicle_on:
             # columns of K̂⁻¹ for the rail DOFs of each wheel's element (all lanes at once)
             for j in range(nw):
                 for nd in range(2):
-                    node = ew[j] + nd
-                    found = -1
-                    for sl in range(2):
-                        if slot_node[j, sl] == node:
-                            found = sl
-                    if found < 0:
-                        found = 1 if slot_node[j, 0] == ew[j] + 1 - nd else 0
+                    found, new = column_slot(slot_node, j, ew[j], nd)
+                    if new:
                         for dd in range(2):
                             unit[:] = 0.0
-                            unit[4 * node + dd, :] = 1.0
+                            unit[4 * (ew[j] + nd) + dd, :] = 1.0
                             band_solve_lanes(U, unit, G[j, found, dd])
-                        slot_node[j, found] = node
                     gsl[j, 2 * nd] = 2 * found
                     gsl[j, 2 * nd + 1] = 2 * found + 1
             # vehicle free response, all lanes at once
