@@ -374,9 +374,9 @@ def track_rhs_lanes(u, v, a, c, m1, m2, c1, c2, h, r):
     ps2 = fma(k22, Asw2, fma(k4, Ast2, fma(k13, Bsw2, -k3 * Bst2)))
     ps3 = fma(k22, Asw3, fma(k4, Ast3, fma(k13, Bsw3, -k3 * Bst3)))
     r0 = r[0]
-    r1 = r[1]
-    r2 = r[2]
-    r3 = r[3]
+    r1 = r[0 + 1]
+    r2 = r[0 + 2]
+    r3 = r[0 + 3]
     r0[0] = o0
     r0[1] = o1
     r0[2] = o2
@@ -994,16 +994,6 @@ def run_kernel_lanes(
                     out_int[0, l] = NO_CONVERGENCE
                     out_int[1, l] = step
                     alive[l] = False
-            for l in range(4):
-                if not alive[l]:
-                    u[:, l] = 0.0
-                    v[:, l] = 0.0
-                    a[:, l] = 0.0
-                    z[:, l] = 0.0
-                    zd[:, l] = 0.0
-                    zdd[:, l] = 0.0
-                    zfree[:, l] = 0.0
-                    F[:, l] = 0.0
         else:
             for j in range(nw):
                 F[j, :] = loads[j]
@@ -1152,13 +1142,6 @@ def run_kernel_lanes(
                     if Fj <= 0.0:
                         summ[S_LOSS, l] += 1.0
             if not alive[l]:
-                u[:, l] = 0.0
-                v[:, l] = 0.0
-                a[:, l] = 0.0
-                z[:, l] = 0.0
-                zd[:, l] = 0.0
-                zdd[:, l] = 0.0
-                F[:, l] = 0.0
                 continue
             n_alive += 1
             if vehicle_on:
@@ -1169,6 +1152,15 @@ def run_kernel_lanes(
                     summ[S_ACC_COUNT, l] += 1.0
         if n_alive == 0:
             return
+        for l in range(4):  # a dead lane is held at zero state: finite values in the SIMD lanes
+            if not alive[l]:
+                u[:, l] = 0.0
+                v[:, l] = 0.0
+                a[:, l] = 0.0
+                z[:, l] = 0.0
+                zd[:, l] = 0.0
+                zdd[:, l] = 0.0
+                F[:, l] = 0.0
         # envelopes over the measured zone: interior nodes all lanes at once, mesh ends per lane
         envelopes_lanes(u, v, zone_nodes, kz_lo, kz_hi, h, EIr, EIs, c1, c2, kpad_node, kbed_node, env_max, env_min)
         for kz in range(nz):

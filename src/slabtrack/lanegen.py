@@ -73,28 +73,14 @@ def track_rhs_lanes(u, v, a, c, m1, m2, c1, c2, h, r):
     p@l = fma(k22, Arw@l, fma(k4, Art@l, fma(k13, Brw@l, -k3 * Brt@l)))
     os@l = fma(k156, Asw@l, fma(k22, Ast@l, fma(k54, Bsw@l, -k13 * Bst@l)))
     ps@l = fma(k22, Asw@l, fma(k4, Ast@l, fma(k13, Bsw@l, -k3 * Bst@l)))
-    r0 = r[0]
-    r1 = r[1]
-    r2 = r[2]
-    r3 = r[3]
-    r0[@l] = o@l
-    r1[@l] = p@l
-    r2[@l] = os@l
-    r3[@l] = ps@l
+@STORE_R(0, 4)@
     for k in range(1, nn - 1):
 @Y(C, k + 1)@
         o@l = fma(k54, Arw@l + Crw@l, fma(k312, Brw@l, k13 * (Art@l - Crt@l)))
         p@l = fma(k8, Brt@l, fma(-k3, Art@l + Crt@l, k13 * (Crw@l - Arw@l)))
         os@l = fma(k54, Asw@l + Csw@l, fma(k312, Bsw@l, k13 * (Ast@l - Cst@l)))
         ps@l = fma(k8, Bst@l, fma(-k3, Ast@l + Cst@l, k13 * (Csw@l - Asw@l)))
-        r0 = r[4 * k]
-        r1 = r[4 * k + 1]
-        r2 = r[4 * k + 2]
-        r3 = r[4 * k + 3]
-        r0[@l] = o@l
-        r1[@l] = p@l
-        r2[@l] = os@l
-        r3[@l] = ps@l
+@STORE_R(4 * k, 8)@
         Arw@l, Art@l, Asw@l, Ast@l = Brw@l, Brt@l, Bsw@l, Bst@l
         Brw@l, Brt@l, Bsw@l, Bst@l = Crw@l, Crt@l, Csw@l, Cst@l
     k = nn - 1
@@ -102,14 +88,7 @@ def track_rhs_lanes(u, v, a, c, m1, m2, c1, c2, h, r):
     p@l = fma(-k13, Arw@l, fma(-k3, Art@l, fma(-k22, Brw@l, k4 * Brt@l)))
     os@l = fma(k54, Asw@l, fma(k13, Ast@l, fma(k156, Bsw@l, -k22 * Bst@l)))
     ps@l = fma(-k13, Asw@l, fma(-k3, Ast@l, fma(-k22, Bsw@l, k4 * Bst@l)))
-    r0 = r[4 * k]
-    r1 = r[4 * k + 1]
-    r2 = r[4 * k + 2]
-    r3 = r[4 * k + 3]
-    r0[@l] = o@l
-    r1[@l] = p@l
-    r2[@l] = os@l
-    r3[@l] = ps@l
+@STORE_R(4 * k, 4)@
 
 
 @njit(cache=True, boundscheck=False)
@@ -389,16 +368,6 @@ def run_kernel_lanes(
                     out_int[0, l] = NO_CONVERGENCE
                     out_int[1, l] = step
                     alive[l] = False
-            for l in range(@L):
-                if not alive[l]:
-                    u[:, l] = 0.0
-                    v[:, l] = 0.0
-                    a[:, l] = 0.0
-                    z[:, l] = 0.0
-                    zd[:, l] = 0.0
-                    zdd[:, l] = 0.0
-                    zfree[:, l] = 0.0
-                    F[:, l] = 0.0
         else:
             for j in range(nw):
                 F[j, :] = loads[j]
@@ -484,13 +453,6 @@ def run_kernel_lanes(
                     if Fj <= 0.0:
                         summ[S_LOSS, l] += 1.0
             if not alive[l]:
-                u[:, l] = 0.0
-                v[:, l] = 0.0
-                a[:, l] = 0.0
-                z[:, l] = 0.0
-                zd[:, l] = 0.0
-                zdd[:, l] = 0.0
-                F[:, l] = 0.0
                 continue
             n_alive += 1
             if vehicle_on:
@@ -501,6 +463,15 @@ def run_kernel_lanes(
                     summ[S_ACC_COUNT, l] += 1.0
         if n_alive == 0:
             return
+        for l in range(@L):  # a dead lane is held at zero state: finite values in the SIMD lanes
+            if not alive[l]:
+                u[:, l] = 0.0
+                v[:, l] = 0.0
+                a[:, l] = 0.0
+                z[:, l] = 0.0
+                zd[:, l] = 0.0
+                zdd[:, l] = 0.0
+                F[:, l] = 0.0
         # envelopes over the measured zone: interior nodes all lanes at once, mesh ends per lane
         envelopes_lanes(u, v, zone_nodes, kz_lo, kz_hi, h, EIr, EIs, c1, c2, kpad_node, kbed_node, env_max, env_min)
         for kz in range(nz):
@@ -560,6 +531,15 @@ def _y_block(P: str, node: str) -> str:
     return "\n".join(out)
 
 
+def _store_r(row: str, indent: int) -> str:
+    """Template lines storing the stencil results o, p (rail) and os, ps (slab) of one node into
+    the rows ``row`` … ``row + 3`` of r."""
+    ind = " " * indent
+    out = [f"{ind}r{q} = r[{row}{f' + {q}' if q else ''}]" for q in range(4)]
+    out += [f"{ind}r{q}[@l] = {v}@l" for q, v in enumerate(("o", "p", "os", "ps"))]
+    return "\n".join(out)
+
+
 def _backward_rows() -> str:
     """Backward sweep of node m: column 4m + q has 7 − q terms below the diagonal."""
     out = []
@@ -589,7 +569,10 @@ def expand(template: str, lanes: int) -> str:
 def generated_source(lanes: int = LANES) -> str:
     text = TEMPLATE.replace("@FORWARD@", _forward_rows()).replace("@BACKWARD@", _backward_rows())
     text = text.replace("@Y(A, 0)@", _y_block("A", "0")).replace("@Y(B, 1)@", _y_block("B", "1"))
-    return expand(text.replace("@Y(C, k + 1)@", _y_block("C", "k + 1")), lanes)
+    text = text.replace("@Y(C, k + 1)@", _y_block("C", "k + 1"))
+    for row, indent in (("0", 4), ("4 * k", 8), ("4 * k", 4)):
+        text = text.replace(f"@STORE_R({row}, {indent})@", _store_r(row, indent))
+    return expand(text, lanes)
 
 
 def main() -> None:

@@ -45,6 +45,8 @@ class Model:
     obs_idx: np.ndarray
     obs_coef: np.ndarray
     zone_nodes: np.ndarray
+    window: int  # column window of the nominal track (:func:`_column_window`), 0 for moving loads
+    mass_factor: np.ndarray  # banded Cholesky factor of M (consistent initial accelerations)
 
     @property
     def n_wheels(self) -> int:
@@ -117,7 +119,7 @@ def build_model(config) -> Model:
     props = TrackProperties(tr["rail"]["EI"], tr["rail"]["mass"], slab_EI, slab_mass,
                             np.full(n_el, tr["pad"]["stiffness"]), tr["pad"]["damping"],
                             k_bed, tr["bed"]["damping"])
-    M, C, _ = assemble(mesh, props)
+    M, C, K_nominal = assemble(mesh, props)
     if veh["type"] == "ten_dof":
         params = vehicle_parameters(cfg)
         vehicle = TenDofVehicle.build(params, veh["single_rail"])
@@ -153,8 +155,11 @@ def build_model(config) -> Model:
     obs_idx, obs_coef = _operators(mesh, props, obs_x, quantities)
     zone_nodes = mesh.zone_nodes()
     coef = newmark_coefficients(dt, sol["beta"], sol["gamma"])
+    # the column window is taken from the nominal track, so it is the same for every realisation
+    # and every grouping of realisations into batches (K̂⁻¹ columns decay with a0 M, which all share)
+    window = _column_window(mesh, _factor(K_nominal + coef[1] * C + coef[0] * M)) if vehicle is not None else 0
     return Model(cfg, mesh, props, M, C, vehicle, loads, start + rel, speed, dt, n_steps, coef, CH,
-                 obs_x, obs_idx, obs_coef, zone_nodes)
+                 obs_x, obs_idx, obs_coef, zone_nodes, window, _factor(M))
 
 
 def _stiffness(model: Model, k_bed: np.ndarray, k_pad: np.ndarray) -> np.ndarray:
@@ -177,14 +182,14 @@ def _unit_load(model: Model, x: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def static_solution(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta0: np.ndarray,
-                    tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    tol: float, K: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Static equilibrium of one realisation with the wheels at their start positions.
 
     Returns track displacements u (n_dof,), vehicle displacements z (10,) (empty for moving
     loads) and wheel forces F (n_wheels,). The vehicle's weight and the Hertz springs are in
     equilibrium with the track: K u = Σ N_j F_j, K_v z = g − E F, F_j = C_H δ_j^{3/2}.
     """
-    cb = _factor(_stiffness(model, k_bed, k_pad))
+    cb = _factor(_stiffness(model, k_bed, k_pad) if K is None else K)
     nw, n = model.n_wheels, model.mesh.n_dof
     cols = np.zeros((nw, n))
     Nmat = []
@@ -257,10 +262,10 @@ class BatchResult:
         return f"run {what} at time step {step} (t = {t:.6g} s), wheel {j + 1} at x = {x:.4g} m"
 
 
-def _column_window(model: Model, cb: np.ndarray) -> int:
+def _column_window(mesh: Mesh, cb: np.ndarray) -> int:
     """Number of DOFs around a wheel outside which columns of K̂⁻¹ are below 1e-17 of their peak."""
-    n = model.mesh.n_dof
-    node = model.mesh.n_nodes // 2
+    n = mesh.n_dof
+    node = mesh.n_nodes // 2
     width = 0
     for d in (0, 1):
         rhs = np.zeros(n)
@@ -269,17 +274,6 @@ def _column_window(model: Model, cb: np.ndarray) -> int:
         big = np.nonzero(g > 1e-17 * g.max())[0]
         width = max(width, big.max() - 4 * node, 4 * node - big.min())
     return int(min(n, 2 * (1.5 * width) + 16))
-
-
-def nominal_window(model: Model) -> int:
-    """:func:`_column_window` of the configured (nominal) track, the same for every realisation.
-
-    The decay of K̂⁻¹ columns is set by the mass term a0 M, which all realisations share; taking
-    the window from the nominal track (not from whichever realisation comes first) keeps every
-    sample's arithmetic independent of the batch it is computed in."""
-    a0, a1 = model.coef[0], model.coef[1]
-    cb = _factor(_stiffness(model, model.props.k_bed, model.props.k_pad) + a1 * model.C + a0 * model.M)
-    return _column_window(model, cb)
 
 
 @dataclass
@@ -301,13 +295,13 @@ class _Start:
     obs0: np.ndarray  # (4, n_obs) outputs at the observation points in the static state
 
 
-def _start(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta_column, eta, x_steps, mass_factor,
-           tol: float) -> _Start:
+def _start(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta_column, eta, x_steps, tol: float) -> _Start:
     a0, a1 = model.coef[0], model.coef[1]
     nv = 10 if model.vehicle is not None else 0
     eta_w, slope0 = _irregularity_at_wheels(eta, eta_column, x_steps)
-    u, z, F = static_solution(model, k_bed, k_pad, eta_w[0], tol)
-    cb = _factor(_stiffness(model, k_bed, k_pad) + a1 * model.C + a0 * model.M)
+    K = _stiffness(model, k_bed, k_pad)
+    u, z, F = static_solution(model, k_bed, k_pad, eta_w[0], tol, K)
+    cb = _factor(K + a1 * model.C + a0 * model.M)
     U = kernel.factor_arrays(cb)
     P0 = F.copy()
     d0 = (P0 / model.CH) ** (2 / 3)
@@ -317,7 +311,7 @@ def _start(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta_column, eta, 
     for o in range(n_obs):
         for qn in range(4):
             obs0[qn, o] = model.obs_coef[o, qn] @ u[model.obs_idx[o, qn]]
-    v, a = convected_start(model, u, mass_factor)
+    v, a = convected_start(model, u)
     zd, zdd = np.zeros(nv), np.zeros(nv)
     if nv:  # wheels start rolling on the irregular rail: ż_w = v η'(x_w)
         zd[model.vehicle.wheel_dofs] = model.speed * slope0
@@ -351,8 +345,7 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
     nw = model.n_wheels
     grid = None
     if eta is not None:
-        grid, ex0, edx = eta
-        grid = np.asarray(grid, float)
+        grid = np.asarray(eta[0], float)
         grid = np.broadcast_to(grid.reshape(len(grid), -1), (len(grid), S))
     nv = 10 if model.vehicle is not None else 0
     P = model.static_wheel_loads
@@ -370,15 +363,14 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
     out.summ[kernel.S_FMAX], out.summ[kernel.S_FMIN] = -np.inf, np.inf
     out.k_bed = k_bed
     out.obs_max = np.zeros((4, n_obs, S))
-    ctx = _KernelContext(model, nominal_window(model) if model.vehicle is not None else 0, tol, rec_every)
+    ctx = _KernelContext(model, tol, rec_every)
     kpad_node = _nodal(k_pad)[model.zone_nodes]
     kbed_node = _nodal(k_bed)[model.zone_nodes]
     x_steps = model.wheel_positions(model.dt * np.arange(model.n_steps + 1))
-    mass_factor = _factor(model.M)
     from .kernel_lanes import LANES
 
     def start(s):
-        st = _start(model, k_bed[s], k_pad[s], None if grid is None else grid[:, s], eta, x_steps, mass_factor, tol)
+        st = _start(model, k_bed[s], k_pad[s], None if grid is None else grid[:, s], eta, x_steps, tol)
         out.static_F[:, s] = st.F
         out.rec_obs[0, :, :, s] = st.obs0
         out.rec_F[0, :, s], out.rec_z[0, :, s] = st.F, st.z
@@ -401,8 +393,8 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
 class _KernelContext:
     """Arguments of the kernels shared by all realisations of a batch."""
 
-    def __init__(self, model: Model, window: int, tol: float, rec_every: int):
-        self.model, self.window, self.tol, self.rec_every = model, window, tol, rec_every
+    def __init__(self, model: Model, tol: float, rec_every: int):
+        self.model, self.tol, self.rec_every = model, tol, rec_every
         a0, a1 = model.coef[0], model.coef[1]
         if model.vehicle is not None:
             veh = model.vehicle
@@ -423,7 +415,7 @@ class _KernelContext:
             m.x0, m.speed, m.static_wheel_loads.astype(float), m.vehicle is not None,
             self.Mv, self.Cv, self.Hv, self.gv, self.wdof,
             m.CH, cfg["contact"]["model"] == "linear", P0, d0, klin, self.tol, cfg["contact"]["max_iterations"],
-            eta_w, *state, self.window,
+            eta_w, *state, m.window,
             self.rec_every, m.obs_idx, m.obs_coef, obs_max, *rec,
             m.zone_nodes.astype(np.int64), m.props.rail_EI, m.props.slab_EI,
             kpad, kbed, env_max, env_min,
@@ -528,7 +520,7 @@ def _irregularity_at_wheels(eta, column, x_steps):
     return np.ascontiguousarray(spline(x_steps)), spline(x_steps[0], 1)
 
 
-def convected_start(model: Model, u: np.ndarray, mass_factor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def convected_start(model: Model, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Initial track velocity and acceleration of a quasi-static moving start.
 
     The static deflection bowl is taken to move with the vehicle, u(x − v t), so
@@ -553,7 +545,7 @@ def convected_start(model: Model, u: np.ndarray, mass_factor: np.ndarray) -> tup
     v[:, 0], v[:, 1] = -speed * w[:, 1], -speed * curv[:, 0]
     v[:, 2], v[:, 3] = -speed * w[:, 3], -speed * curv[:, 1]
     v = v.ravel()
-    a = sla.cho_solve_banded((mass_factor, True), -band_matvec(model.C, v))
+    a = sla.cho_solve_banded((model.mass_factor, True), -band_matvec(model.C, v))
     return v, a
 
 
