@@ -12,7 +12,7 @@ import time
 import numpy as np
 import scipy.stats as sps
 
-from slabtrack.stats import describe
+from slabtrack.stats.summary import describe
 
 
 def _cov(a, axis=-1):

@@ -20,8 +20,8 @@ import time
 import numpy as np
 
 from slabtrack.mc.evaluate import evaluate_companion, prepare
-from slabtrack.quasistatic import Companion
-from slabtrack.solver import run_batch
+from slabtrack.solve.quasistatic import Companion
+from slabtrack.solve.solver import run_batch
 
 CFG = {"random": {"model": "iid", "distribution": "normal", "parameterisation": "paper", "sd": 1.005e7, "cov": 0.3}}
 

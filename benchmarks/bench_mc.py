@@ -60,7 +60,7 @@ def lanes_vs_scalar(reps=3):
     scalar kernel, interleaved in this process (best of ``reps``)."""
     import numpy as np
 
-    from slabtrack.solver import build_model, run_batch
+    from slabtrack.solve.solver import build_model, run_batch
 
     model = build_model(slabtrack.load_config(None))
     rng = np.random.default_rng(0)

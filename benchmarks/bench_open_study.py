@@ -1,5 +1,5 @@
 """Assembly of a study's cells into one Dataset: xarray.combine_nested against the
-hand-made assembly of ``slabtrack.study.open_study`` (kept there because of this measurement:
+hand-made assembly of ``slabtrack.study.grid.open_study`` (kept there because of this measurement:
 the same Dataset, combine_nested about 5x slower with 2.5x the peak memory).
 
 Synthetic in-memory cells shaped like ``mc.store.open_store`` results (the 21 summaries, 5
@@ -17,7 +17,7 @@ import tracemalloc
 import numpy as np
 import xarray as xr
 
-from slabtrack.results import SUMMARY_UNITS
+from slabtrack.solve.results import SUMMARY_UNITS
 
 SHAPE, DIMS, N = (2, 6, 10), ("parameterisation", "slab_thickness", "bed_cov"), 200
 
@@ -88,7 +88,7 @@ def _combine_cells(parts: dict, shape: tuple[int, ...], dims) -> xr.Dataset:
 
 def _hand_made(parts, shape, dims):
     """The assembly of open_study."""
-    from slabtrack.study import assemble_cells
+    from slabtrack.study.grid import assemble_cells
 
     return assemble_cells(parts, shape, dims)
 

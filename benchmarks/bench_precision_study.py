@@ -35,8 +35,8 @@ def main():
     ap.add_argument("--json", default=None)
     ap.add_argument("--store", default=None, help="keep the study store here (default: a temporary folder)")
     args = ap.parse_args()
-    from slabtrack.precision import TARGETS, _manifest, _values, half_width
-    from slabtrack.mfstats import mf_describe
+    from slabtrack.study.precision import TARGETS, _manifest, _values, half_width
+    from slabtrack.stats.multifidelity import mf_describe
 
     tmp = Path(tempfile.mkdtemp())
     store = Path(args.store) if args.store else tmp / "study"

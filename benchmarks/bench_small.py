@@ -38,9 +38,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from slabtrack.analytical import DoubleBeam, moving_load_response
-    from slabtrack.irregularity import IrregularitySpec, sample_profile
-    from slabtrack.seeding import sample_rng
-    from slabtrack import study_plots
+    from slabtrack.inputs.irregularity import IrregularitySpec, sample_profile
+    from slabtrack.inputs.seeding import sample_rng
+    from slabtrack.report import study_plots
 
     spec = IrregularitySpec.from_dict({"spectrum": "german_low", "n_components": 2000})
     x = np.arange(100_000) * 0.01

@@ -4,10 +4,10 @@ No measured record is distributed with slabtrack; this one is drawn from a known
 the fit can be checked against the truth (docs/bed-from-measurements.md):
 
 * bed modulus k2: lognormal marginal, mean 504 MN/m^2, CoV 0.2, exponential correlation with
-  theta = 5 m (``slabtrack.bed.correlation``), point values at x = 0, 0.5, ..., 500 m, drawn
+  theta = 5 m (``slabtrack.inputs.bed.correlation``), point values at x = 0, 0.5, ..., 500 m, drawn
   exactly (Cholesky of the point correlation matrix), seed 2009;
 * converted to the track stiffness of the default (paper) track, S = P / w_rail(0) of the
-  static double beam (``slabtrack.trackstiffness.track_stiffness``), written in kN/mm.
+  static double beam (``slabtrack.model.trackstiffness.track_stiffness``), written in kN/mm.
 
     python benchmarks/make_synthetic_record.py
 """
@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from slabtrack.bed import StiffnessSpec, _translate, correlation
-from slabtrack.config import load_config, track_layers
-from slabtrack.trackstiffness import track_stiffness
+from slabtrack.inputs.bed import StiffnessSpec, _translate, correlation
+from slabtrack.config.loader import load_config, track_layers
+from slabtrack.model.trackstiffness import track_stiffness
 
 TRUTH = dict(model="field", distribution="lognormal", parameterisation="fixed_mean", mean=5.04e8, cov=0.2,
              covariance="exponential", correlation_length=5.0)

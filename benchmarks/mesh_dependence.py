@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/mesh_dependence.py
 """
 import numpy as np
-from slabtrack.config import load_config
+from slabtrack.config.loader import load_config
 from slabtrack.mc.evaluate import evaluate_companion
 for model in ("iid", "field"):
     out = []

@@ -3,7 +3,7 @@
 Same model as the fast path (``slabtrack.simulate``), written from the model equations and
 sharing only the configuration resolution (``solver.build_model``: mesh size, wheel start
 positions, number of steps, Hertz coefficient, vehicle matrices) and the 4×4 element matrices
-of ``slabtrack.fem``. Nothing here uses ``track.assemble``, ``kernel.py`` or
+of ``slabtrack.model.fem``. Nothing here uses ``track.assemble``, ``kernel.py`` or
 ``solver.static_solution``:
 
 * M, C, K are assembled element by element into ``scipy.sparse`` (COO → CSC);
@@ -43,8 +43,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from slabtrack import fem
-from slabtrack.solver import build_model
+from slabtrack.model import fem
+from slabtrack.solve.solver import build_model
 
 __all__ = ["reference_simulate", "assemble_sparse", "static_state"]
 
@@ -429,7 +429,7 @@ def reference_moving_load_stack(model, load: float, x_start: float, speed: float
 
     Returns ``{"time", "load_x", "displacement" (n_steps + 1, n_beams)}`` at ``obs_x``.
     """
-    from slabtrack.trackstack import point_load_vector
+    from slabtrack.model.trackstack import point_load_vector
 
     K, M, C = (band_to_sparse(b) for b in (model.K, model.M, model.C))
     nb = len(model.stack.beams)

@@ -11,7 +11,7 @@ from scipy.sparse.linalg import spsolve
 from slabtrack.analytical import (DoubleBeam, critical_speeds, cut_on_frequencies, dispersion,
                                   moving_load_response, static_response, winkler_beam_profile,
                                   winkler_beam_static)
-from slabtrack.errors import ConfigError
+from slabtrack.base.errors import ConfigError
 
 P = 80e3  # N
 KMH = 1 / 3.6

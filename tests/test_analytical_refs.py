@@ -11,9 +11,9 @@ import pytest
 from scipy.integrate import quad
 
 from slabtrack.analytical import DoubleBeam, moving_load_response, winkler_beam_static
-from slabtrack.analytical_beams import (periodic_supports_static, semi_infinite_winkler_end_load,
+from slabtrack.analytical.beams import (periodic_supports_static, semi_infinite_winkler_end_load,
                                         timoshenko_winkler_static)
-from slabtrack.analytical_stack import BeamStack, stack_moving_load_response
+from slabtrack.analytical.stack import BeamStack, stack_moving_load_response
 
 S = np.linspace(-12.0, 12.0, 97)
 

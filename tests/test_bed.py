@@ -1,4 +1,4 @@
-"""Tests of slabtrack.bed: spec validation, marginals, spatial models, seeding, designs.
+"""Tests of slabtrack.inputs.bed: spec validation, marginals, spatial models, seeding, designs.
 
 Monte Carlo checks use 4 standard errors (SE) derived from the sample size N: the mean
 has SE = sd/sqrt(N); a sample sd has SE ~ sd*sqrt((kurtosis - 1)/(4N)); a sample variance of
@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from slabtrack.bed import (StiffnessSampler, StiffnessSpec, _average_cov, correlation,
+from slabtrack.inputs.bed import (StiffnessSampler, StiffnessSpec, _average_cov, correlation,
                            realised_moments, sample_array)
-from slabtrack.errors import ConfigError
+from slabtrack.base.errors import ConfigError
 
 Z = 4.0  # standard errors allowed in every Monte Carlo check
 

@@ -10,11 +10,11 @@ import pickle
 import numpy as np
 import pytest
 
-from slabtrack.bed import (StiffnessSampler, StiffnessSpec, _inverse_translate, _translate, conditioning_elements,
+from slabtrack.inputs.bed import (StiffnessSampler, StiffnessSpec, _inverse_translate, _translate, conditioning_elements,
                            realised_moments)
-from slabtrack.config import config_to_json, load_config, track_layers
-from slabtrack.errors import ConfigError
-from slabtrack.inputfiles import embed
+from slabtrack.config.loader import config_to_json, load_config, track_layers
+from slabtrack.base.errors import ConfigError
+from slabtrack.base.inputfiles import embed
 
 Z = 4.0
 EDGES = np.linspace(0.0, 100.0, 401)  # h = 0.25 m
@@ -145,7 +145,7 @@ def test_config_resolves_the_file_next_to_the_config_and_hashes_its_content(tmp_
 
 
 def test_config_converts_a_track_stiffness_file_with_the_configured_track(tmp_path):
-    from slabtrack.trackstiffness import TrackLayers, track_stiffness
+    from slabtrack.model.trackstiffness import TrackLayers, track_stiffness
 
     layers = track_layers(load_config(SHORT))
     s = track_stiffness(4e8, layers)

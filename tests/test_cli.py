@@ -10,8 +10,8 @@ from click.testing import CliRunner
 
 import slabtrack
 from slabtrack.cli import main
-from slabtrack.config import load_config, preset_text
-from slabtrack.errors import ConfigError
+from slabtrack.config.loader import load_config, preset_text
+from slabtrack.base.errors import ConfigError
 
 SHORT = {"track": {"length": 10.0, "extension": 5.0}, "vehicle": {"type": "moving_load", "speed": 20.0}}
 
@@ -80,7 +80,7 @@ def test_units_are_converted_to_si():
 
 
 def test_slab_thickness_scaling_ei_cubic_mass_linear():
-    from slabtrack.config import slab_properties
+    from slabtrack.config.loader import slab_properties
 
     EI, m = slab_properties(load_config({"track": {"slab": {"thickness": 0.2}}}))
     assert EI == pytest.approx(233.3e6 / 8) and m == pytest.approx(1750.0), "theory §2.4: 2.916e7 N m², 1750 kg/m"
@@ -154,7 +154,7 @@ def test_real_process_exit_status_2_and_no_traceback(tmp_path):
 def test_docs_config_reference_is_up_to_date_and_lists_every_key():
     from pathlib import Path
 
-    from slabtrack.config import SCHEMA, flatten
+    from slabtrack.config.loader import SCHEMA, flatten
     from slabtrack.docgen import config_reference
 
     text = (Path(__file__).parent.parent / "docs" / "config.md").read_text()

@@ -43,7 +43,7 @@ import pytest
 
 import slabtrack
 from slabtrack import analytical
-from slabtrack.solver import build_model, static_solution
+from slabtrack.solve.solver import build_model, static_solution
 from slabtrack.verify import beam_from_config
 
 LOAD = 80e3

@@ -32,9 +32,9 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from slabtrack.solver import build_model, convected_start, run_batch, static_solution
-from slabtrack.track import assemble, band_matvec, band_to_lower
-from slabtrack import fem
+from slabtrack.solve.solver import build_model, convected_start, run_batch, static_solution
+from slabtrack.model.track import assemble, band_matvec, band_to_lower
+from slabtrack.model import fem
 
 LOAD = 80e3
 

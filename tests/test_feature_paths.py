@@ -11,10 +11,10 @@ import copy
 import numpy as np
 import pytest
 
-from slabtrack import kernel
-from slabtrack.config import load_config
-from slabtrack.contact import hertz_coefficient
-from slabtrack.solver import build_model, run_batch
+from slabtrack.solve import kernel
+from slabtrack.config.loader import load_config
+from slabtrack.model.contact import hertz_coefficient
+from slabtrack.solve.solver import build_model, run_batch
 from test_lanes import _assert_identical, _beds
 
 BASE = {"track": {"length": 8.0, "extension": 25.0, "element_length": 0.25},

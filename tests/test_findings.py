@@ -10,7 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slabtrack import findings, study_plots
+from slabtrack.report import findings
+
+from slabtrack.report import study_plots
 from test_report import make_study
 
 

@@ -18,14 +18,14 @@ import pytest
 from click.testing import CliRunner
 from scipy import linalg
 
-from slabtrack import fitbed
-from slabtrack.bed import StiffnessSpec, _translate, correlation
+from slabtrack.fit import fitbed
+from slabtrack.inputs.bed import StiffnessSpec, _translate, correlation
 from slabtrack.cli import main
-from slabtrack.config import load_config, slab_properties, track_layers
-from slabtrack.errors import ConfigError
-from slabtrack.stiffness_record import element_averages, parse_record
-from slabtrack.track import Mesh, TrackProperties, assemble
-from slabtrack.trackstiffness import TrackLayers, bed_modulus, track_stiffness
+from slabtrack.config.loader import load_config, slab_properties, track_layers
+from slabtrack.base.errors import ConfigError
+from slabtrack.inputs.stiffness_record import element_averages, parse_record
+from slabtrack.model.track import Mesh, TrackProperties, assemble
+from slabtrack.model.trackstiffness import TrackLayers, bed_modulus, track_stiffness
 
 DATA = Path(__file__).parent / "data"
 RECORD = DATA / "synthetic_stiffness_record.csv"
@@ -218,7 +218,7 @@ def test_measured_bed_run_equals_the_same_values_given_as_an_array(tmp_path):
 
 
 def test_measured_bed_resolution_is_idempotent_and_the_file_enters_the_config(tmp_path):
-    from slabtrack.config import config_to_json
+    from slabtrack.config.loader import config_to_json
 
     write_record(tmp_path / "bed.csv", [-5.0, 15.0], [4e8, 5e8])
     cfg = load_config(_with_file(tmp_path), base_dir=tmp_path)

@@ -18,8 +18,8 @@ from click.testing import CliRunner
 
 import slabtrack
 from slabtrack.cli import main
-from slabtrack.config import SCHEMA, Field, load_config, preset_text
-from slabtrack.errors import ConfigError
+from slabtrack.config.loader import SCHEMA, Field, load_config, preset_text
+from slabtrack.base.errors import ConfigError
 from slabtrack.mc.evaluate import Realisation, evaluate, is_random
 
 SHORT = {"track": {"length": 10.0, "extension": 5.0},
@@ -149,7 +149,7 @@ def test_irregularity_files_resolve_against_the_naming_file_and_are_embedded(tmp
 
 
 def test_study_resolves_base_files_against_their_own_folders(tmp_path, monkeypatch):
-    from slabtrack.study import load_study
+    from slabtrack.study.grid import load_study
 
     base_dir, study_dir = tmp_path / "base", tmp_path / "study"
     base_dir.mkdir(), study_dir.mkdir()
@@ -275,7 +275,7 @@ def test_sub_tables_are_bounded_too(table, key):
     ('n_samples = 100000000000', "study.n_samples"), ('n_samples = 0', "study.n_samples"),
     ('seed = -1', "study.seed"), ('seed = 100000000000000000000', "study.seed")])
 def test_study_numbers_are_bounded(tmp_path, study, key):
-    from slabtrack.study import load_study
+    from slabtrack.study.grid import load_study
 
     f = tmp_path / "s.toml"
     f.write_text(f'[study]\nbase = "paper-mc"\n{study}\n[study.grid]\n"random.cov" = [0.1]\n')
@@ -317,8 +317,8 @@ def test_executor_failure_is_one_line_with_the_resume_command(tmp_path, monkeypa
 # ------------------------------------------------------------------ 9. exact defects
 @pytest.mark.parametrize("kind", ["dip", "joint"])
 def test_defects_reach_the_wheels_exactly(kind):
-    from slabtrack.irregularity import Defect
-    from slabtrack.solver import _irregularity_at_wheels
+    from slabtrack.inputs.irregularity import Defect
+    from slabtrack.solve.solver import _irregularity_at_wheels
 
     d = {"kind": kind, "position": 5.0, "depth": 1e-3, "length": 1.0}
     cfg = load_config(dict(SHORT, track={"length": 10.0, "extension": 5.0, "element_length": 0.25},
@@ -339,7 +339,7 @@ def test_defects_reach_the_wheels_exactly(kind):
 
 
 def test_defect_slope_is_the_derivative():
-    from slabtrack.irregularity import Defect
+    from slabtrack.inputs.irregularity import Defect
 
     for kind in ("dip", "joint"):
         dfc = Defect(kind, 2.0, 2e-3, 1.5)
@@ -422,7 +422,7 @@ def test_config_schema_states_the_newmark_constraints():
 
 
 def test_config_help_lists_every_preset():
-    from slabtrack.config import PRESET_NAMES
+    from slabtrack.config.loader import PRESET_NAMES
 
     res = _invoke("config", "--help")
     flat = " ".join(res.output.split())
@@ -443,7 +443,7 @@ def test_verify_prints_no_warning_about_its_own_geometry(tmp_path):
 def test_partial_pass_hint_names_start_and_stop():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        from slabtrack.solver import build_model
+        from slabtrack.solve.solver import build_model
 
         build_model(load_config({"track": {"length": 10.0, "extension": 300.0},
                                  "vehicle": {"type": "moving_load", "speed": 20.0, "start": 2.0, "stop": 8.0}}))

@@ -4,8 +4,8 @@ import hashlib
 
 import pytest
 
-from slabtrack.errors import ConfigError
-from slabtrack.inputfiles import embed, is_embedded
+from slabtrack.base.errors import ConfigError
+from slabtrack.base.inputfiles import embed, is_embedded
 
 
 def test_relative_path_resolves_against_base_dir_not_cwd(tmp_path, monkeypatch):

@@ -1,4 +1,4 @@
-"""Tests of slabtrack.irregularity: spectra (docs/theory.md §10.1), sampling, profiles, config errors."""
+"""Tests of slabtrack.inputs.irregularity: spectra (docs/theory.md §10.1), sampling, profiles, config errors."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from slabtrack.errors import ConfigError, shown
-from slabtrack.irregularity import (SPECTRA, IrregularitySpec, Profile, TablePSD, band_variance,
+from slabtrack.base.errors import ConfigError, shown
+from slabtrack.inputs.irregularity import (SPECTRA, IrregularitySpec, Profile, TablePSD, band_variance,
                                     build_profile, chinese, german_high, german_low, rms,
                                     sample_profile, spectral_components)
-from slabtrack.seeding import sample_rng
+from slabtrack.inputs.seeding import sample_rng
 
 TWO_PI = 2 * math.pi
 

@@ -10,9 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from slabtrack import kernel, kernel_lanes, lanegen
-from slabtrack.config import load_config
-from slabtrack.solver import aligned, build_model, run_batch
+from slabtrack.solve import kernel
+
+from slabtrack.solve import kernel_lanes
+
+from slabtrack.solve import lanegen
+from slabtrack.config.loader import load_config
+from slabtrack.solve.solver import aligned, build_model, run_batch
 
 FIELDS = ("rec_obs", "rec_F", "rec_z", "rec_zdd", "rec_delta", "env_max", "env_min", "summ", "loss_steps",
           "status", "fail_step", "fail_wheel", "n_iter_max", "obs_max", "static_F")
@@ -34,7 +38,7 @@ def _beds(model, S, seed, spread=0.3):
 
 def test_generated_kernel_is_in_sync_with_its_template():
     text = Path(kernel_lanes.__file__).read_text()
-    assert text == lanegen.generated_source(), "regenerate with: python -m slabtrack.lanegen"
+    assert text == lanegen.generated_source(), "regenerate with: python -m slabtrack.solve.lanegen"
     assert kernel_lanes.LANES == lanegen.LANES
 
 
@@ -85,7 +89,7 @@ def test_a_failing_lane_does_not_disturb_the_others_and_keeps_its_exact_failure_
 
 def test_lane_solve_equals_scalar_solve_per_lane():
     model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load", "clearance": 0.5}})
-    from slabtrack.solver import _factor, _stiffness
+    from slabtrack.solve.solver import _factor, _stiffness
 
     n, L = model.mesh.n_dof, kernel_lanes.LANES
     Us, bs, xs = [], [], []

@@ -1,33 +1,33 @@
 """Import direction of the package: a module may import only from its own layer or below.
 
-The layers, lowest first (``LAYERS``):
+The package's folders are its layers (``LAYERS``), lowest first:
 
-0. ``base``: errors, units, inputfiles, canonical -- no slabtrack imports but each other.
-1. ``physics``: the FE beams, the track stack, the vehicle and trains, the contact law, the
-   analytical reference solutions, track/train presets and the track-stiffness inversion
-   (fem, track, trackstack, vehicle, contact, analytical*, trackstiffness, track_presets,
-   train_presets).
-2. ``inputs``: the random and measured inputs (bed, irregularity, seeding, stiffness_record).
-3. ``config``: reads a user's file, checks it against the schema and builds the parameter
-   objects of layers 1-2 (``VehicleParameters``, ``StiffnessSpec``, ``IrregularitySpec``).
-   It therefore sits *above* the modules that define those parameter types (they never read a
-   configuration themselves) and below everything that runs a configuration.
-4. ``solver``: model assembly, time stepping and the numba kernels, raw arrays -> Dataset
-   (solver, kernel, kernel_lanes, lanegen, quasistatic, results).
-5. ``mc``: the Monte Carlo package (every ``slabtrack.mc.*`` module).
-6. ``study``: parameter studies over Monte Carlo cells.
-7. ``presentation``: statistics, figures, findings, the report and the fitting of measured
-   records (stats, plots, study_plots, findings, report*, fitbed, fitbed_plots).
-8. ``entry``: the public API, the CLI and the tools built on everything (api, cli, verify,
-   docgen, outputs (the CLI's guard against overwriting inputs), and the package root ``slabtrack/__init__``).
+0. ``base/``: errors, units, input-file embedding, canonical JSON -- no other slabtrack imports.
+1. ``stats/`` (estimators and bootstrap intervals: numpy/scipy only), ``model/`` (FE beams, the
+   track stack, vehicles and trains, the contact law, track/train presets, the track-stiffness
+   inversion) and ``analytical/`` (reference solutions). Three independent folders of one layer.
+2. ``inputs/``: the random and measured inputs (bed, irregularity, seeding, stiffness records).
+3. ``config/``: reads a user's file, checks it against the schema and builds the parameter
+   objects of layers 1-2. It sits *above* the modules that define those parameter types (they
+   never read a configuration themselves) and below everything that runs a configuration.
+4. ``solve/``: model assembly, the time-stepping kernels, the quasi-static companion, results.
+5. ``mc/``: the Monte Carlo package.
+6. ``study/``: parameter studies over Monte Carlo cells, pairing, runs to a target precision.
+7. ``report/`` (figures, findings, the report) and ``fit/`` (fitting the bed to measured records).
+8. the package root: the public API, the CLI and the tools built on everything (``api``,
+   ``cli``, ``verify``, ``docgen``, ``outputs``, ``__init__``).
+
+Folders of one layer may not import each other either (``stats`` must not import ``model``),
+except the pairs of ``SAME_LAYER_ORDER`` (``model`` uses the closed forms of ``analytical``;
+``fit`` draws with ``report``'s plotting helpers). The entry modules of the package root may
+import each other.
 
 Imports inside functions count like module-level ones: a lazy import is still a dependency
-(it only changes *when* the module is loaded), and every lazy import in the package today
-points downward, so no exception is needed for them. The one allowed upward reference is
-reading ``slabtrack.__version__`` from the package root (``ALLOWED``): Python imports a
-package's ``__init__`` before any of its submodules, so that reference loads nothing new.
+(it only changes *when* the module is loaded). The one allowed upward reference is reading
+``slabtrack.__version__`` from the package root (``ALLOWED``): Python imports a package's
+``__init__`` before any of its submodules, so that reference loads nothing new.
 
-A module that is not in the table fails the test: decide its layer and add it.
+A module outside every folder of the table, or a new folder, fails the test: decide its layer.
 """
 
 from __future__ import annotations
@@ -44,30 +44,30 @@ import slabtrack
 PKG_DIR = Path(slabtrack.__file__).resolve().parent
 PKG = "slabtrack"
 
-#: Layer name -> modules (dotted, without the ``slabtrack.`` prefix); ``mc`` stands for the package
-#: and all its modules.
+#: Layer name -> units: a folder (``model`` stands for every ``slabtrack.model.*`` module) or a
+#: module of the package root.
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
-    ("base", ("errors", "units", "inputfiles", "canonical")),
-    ("physics", ("fem", "track", "trackstack", "vehicle", "contact", "analytical", "analytical_stack",
-                 "analytical_beams", "trackstiffness", "track_presets", "train_presets")),
-    ("inputs", ("bed", "irregularity", "seeding", "stiffness_record")),
+    ("base", ("base",)),
+    ("physics and statistics", ("stats", "model", "analytical")),
+    ("inputs", ("inputs",)),
     ("config", ("config",)),
-    ("solver", ("solver", "kernel", "kernel_lanes", "lanegen", "quasistatic", "results")),
+    ("solve", ("solve",)),
     ("mc", ("mc",)),
-    ("study", ("study", "pairing")),
-    ("presentation", ("stats", "plots", "study_plots", "findings", "report", "report_content",
-                      "report_data", "report_doc", "report_render", "fitbed", "fitbed_plots",
-                      "mfstats", "precision", "report_precision")),
+    ("study", ("study",)),
+    ("presentation", ("report", "fit")),
     ("entry", ("__init__", "api", "cli", "verify", "docgen", "outputs")),
 ]
+FOLDERS = {u for _, units in LAYERS for u in units if u not in ("__init__", "api", "cli", "verify", "docgen", "outputs")}
 
-#: (importing module, imported module) pairs allowed to point upward, with the reason.
+#: (importing unit, imported unit) pairs allowed to point upward, with the reason.
 ALLOWED: dict[tuple[str, str], str] = {
-    # _version(): reads slabtrack.__version__; the package root is imported before any submodule
-    ("results", "__init__"): "reads __version__ of the already imported package root",
-    # _package_version(): the same, for the store's attrs
+    ("solve", "__init__"): "reads __version__ of the already imported package root",
     ("mc", "__init__"): "reads __version__ of the already imported package root",
 }
+
+#: Inside one layer: (importing unit, imported unit) pairs that are allowed.
+SAME_LAYER_ORDER: set[tuple[str, str]] = {("model", "analytical"), ("fit", "report")}
+ROOT_UNITS = set(dict(LAYERS)["entry"])
 
 
 def _layer_index() -> dict[str, int]:
@@ -93,7 +93,8 @@ def _package_modules() -> dict[str, Path]:
 
 def _unit(module: str) -> str:
     """The entry of the layer table a module belongs to (``mc.store`` -> ``mc``)."""
-    return "mc" if module == "mc" or module.startswith("mc.") else module
+    head = module.split(".")[0]
+    return head if head in FOLDERS else module
 
 
 def _is_module(dotted: str, modules: dict[str, Path]) -> bool:
@@ -148,7 +149,9 @@ def test_imports_point_downward():
             dst = _unit(target)
             if dst not in index or src not in index or dst == src:
                 continue
-            if index[dst] > index[src] and (src, dst) not in ALLOWED:
+            same = (index[dst] == index[src] and (src, dst) not in SAME_LAYER_ORDER
+                    and not (src in ROOT_UNITS and dst in ROOT_UNITS))
+            if (index[dst] > index[src] or same) and (src, dst) not in ALLOWED:
                 bad.add(f"{path.relative_to(PKG_DIR.parent)}:{line}: {module} "
                            f"({names[index[src]]}) imports {target} ({names[index[dst]]})")
     assert not bad, "imports from a higher layer:\n" + "\n".join(sorted(bad))
@@ -157,21 +160,37 @@ def test_imports_point_downward():
 def test_the_scan_sees_the_imports_it_must_forbid(tmp_path):
     """The parser catches module-level, relative, lazy and `from . import x` imports."""
     modules = _package_modules()
-    text = ("from .mc.store import open_store\n"
-            "import slabtrack.study\n"
-            "def f():\n    from . import report\n    from .stats import describe\n")
-    p = tmp_path / "config.py"
+    text = ("from ..mc.store import open_store\n"
+            "import slabtrack.study.grid\n"
+            "def f():\n    from .. import report\n    from ..stats.summary import describe\n"
+            "    from ..solve import kernel\n")
+    p = tmp_path / "loader.py"
     p.write_text(text)
-    found = {t for t, _ in _imports("config", p, modules)}
-    assert found == {"mc.store", "study", "report", "stats"}
+    found = {t for t, _ in _imports("config.loader", p, modules)}
+    assert found == {"mc.store", "study.grid", "report", "stats.summary", "solve.kernel"}
+    assert {_unit(t) for t in found} == {"mc", "study", "report", "stats", "solve"}
     sub = tmp_path / "evaluate.py"
-    sub.write_text("from .. import kernel\nfrom ..config import load_config\nfrom .types import X\n")
-    assert {t for t, _ in _imports("mc.evaluate", sub, modules)} == {"kernel", "config", "mc.types"}
+    sub.write_text("from ..solve import kernel\nfrom ..config.loader import load_config\nfrom .types import X\n")
+    assert {t for t, _ in _imports("mc.evaluate", sub, modules)} == {"solve.kernel", "config.loader", "mc.types"}
+
+
+def test_every_module_lives_in_a_layer_folder():
+    """Only the entry modules sit in the package root; everything else is in a layer folder."""
+    entry = set(dict(LAYERS)["entry"])
+    loose = sorted(m for m in _package_modules() if "." not in m and m not in entry and m not in FOLDERS)
+    assert not loose, f"modules in the package root that are not entry points: {loose}"
+
+
+def test_a_same_layer_import_is_refused(tmp_path):
+    """stats and model share a layer, but must not import each other."""
+    index = _layer_index()
+    assert index["stats"] == index["model"]
+    assert ("stats", "model") not in SAME_LAYER_ORDER and ("model", "stats") not in SAME_LAYER_ORDER
 
 
 def test_importing_the_config_layer_loads_no_monte_carlo_package():
-    """At run time too: ``import slabtrack.config`` must not load slabtrack.mc, zarr or tqdm."""
-    code = ("import sys, slabtrack.config, slabtrack.canonical\n"
+    """At run time too: ``import slabtrack.config.loader`` must not load slabtrack.mc, zarr or tqdm."""
+    code = ("import sys, slabtrack.config.loader, slabtrack.base.canonical\n"
             "bad = [m for m in ('slabtrack.mc', 'zarr', 'tqdm') if m in sys.modules]\n"
             "print(','.join(bad))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -180,7 +199,7 @@ def test_importing_the_config_layer_loads_no_monte_carlo_package():
 
 @pytest.mark.parametrize("name", ["canonical_json", "config_hash", "normalise_config", "flatten"])
 def test_confighash_reexports_the_canonical_functions(name):
-    import slabtrack.canonical as canonical
+    import slabtrack.base.canonical as canonical
     import slabtrack.mc.confighash as confighash
 
     assert getattr(confighash, name) is getattr(canonical, name)

@@ -14,7 +14,7 @@ import zarr
 
 distributed = pytest.importorskip("distributed")
 
-from slabtrack.errors import ConfigError  # noqa: E402
+from slabtrack.base.errors import ConfigError  # noqa: E402
 from slabtrack.mc import make_executor, run_monte_carlo, store_info  # noqa: E402
 
 from toy_model import assert_same_store, evaluate  # noqa: E402

@@ -64,7 +64,7 @@ def test_cli_mc_stats_plot_processes_equal_serial(tmp_path):
 
 
 def test_paper_parameterisation_truncated_normal_realised_moments():
-    from slabtrack.bed import StiffnessSampler, StiffnessSpec, realised_moments
+    from slabtrack.inputs.bed import StiffnessSampler, StiffnessSpec, realised_moments
 
     cfg = _cfg(model="iid", distribution="normal", parameterisation="paper", cov=0.5)
     spec = StiffnessSpec.from_dict({k: v for k, v in cfg["random"].items() if k != "pad"})

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import zarr
 
-from slabtrack.errors import ConfigError
+from slabtrack.base.errors import ConfigError
 from slabtrack.mc import (
     ChunkResult,
     ExecutorFailure,

@@ -11,7 +11,7 @@ import pytest
 import xarray as xr
 import zarr
 
-from slabtrack.errors import ConfigError
+from slabtrack.base.errors import ConfigError
 from slabtrack.mc import create_store, load_history, open_store, run_monte_carlo, store_info
 from slabtrack.mc.confighash import config_diff, config_hash, flatten
 from slabtrack.mc.store import FORMAT_KEY, FORMAT_VERSION

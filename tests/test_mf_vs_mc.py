@@ -18,11 +18,11 @@ slab displacement and slab moment).
 import numpy as np
 import pytest
 
-from slabtrack.config import load_config
+from slabtrack.config.loader import load_config
 from slabtrack.mc.evaluate import evaluate, evaluate_companion
-from slabtrack.mfstats import mf_describe
-from slabtrack.quasistatic import QS_PREFIX
-from slabtrack.stats import describe
+from slabtrack.stats.multifidelity import mf_describe
+from slabtrack.solve.quasistatic import QS_PREFIX
+from slabtrack.stats.summary import describe
 
 CFG = {"track": {"length": 10.0, "extension": 25.0, "element_length": 0.25},
        "vehicle": {"speed": "80 km/h"}, "solver": {"dt": 1e-3},

@@ -9,8 +9,8 @@ mean y = 10 + c, var y = 4 + 2 c² + 0.16.
 import numpy as np
 import pytest
 
-from slabtrack import mfstats
-from slabtrack.mfstats import CellSamples, mf_describe, paired_change, paired_trend
+from slabtrack.stats import multifidelity as mfstats
+from slabtrack.stats.multifidelity import CellSamples, mf_describe, paired_change, paired_trend
 
 
 def _toy(rng, n, N, c, size=()):

@@ -4,11 +4,13 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from slabtrack import fem, kernel
-from slabtrack.contact import hertz_coefficient, static_compression
-from slabtrack.solver import build_model, _factor, _stiffness
-from slabtrack.track import band_matvec
-from slabtrack.vehicle import PRESETS, TenDofVehicle
+from slabtrack.model import fem
+
+from slabtrack.solve import kernel
+from slabtrack.model.contact import hertz_coefficient, static_compression
+from slabtrack.solve.solver import build_model, _factor, _stiffness
+from slabtrack.model.track import band_matvec
+from slabtrack.model.vehicle import PRESETS, TenDofVehicle
 
 
 def test_beam_stiffness_has_two_rigid_body_modes_and_exact_bending_energy():
@@ -64,11 +66,11 @@ def test_band_solve_matches_lapack():
 
 
 def test_total_bed_reaction_equals_load_in_static_fe():
-    from slabtrack.solver import static_solution
+    from slabtrack.solve.solver import static_solution
 
     model = build_model({"vehicle": {"type": "moving_load", "load": 80e3}, "track": {"length": 20.0, "extension": 10.0}})
     u, _, F = static_solution(model, model.props.k_bed, model.props.k_pad, np.zeros(1), 1e-6)
-    from slabtrack.track import TrackProperties, assemble
+    from slabtrack.model.track import TrackProperties, assemble
 
     p = model.props
     bed_only = TrackProperties(p.rail_EI, p.rail_mass, p.slab_EI, p.slab_mass, p.k_pad * 0, 0.0, p.k_bed, 0.0)
@@ -110,7 +112,7 @@ def test_hertz_static_compression_95um_at_80kN():
 def test_kernel_nodal_moments_equal_the_documented_recovery():
     """Envelope moments (closed form in the kernel) = −EI w'' from the shape functions, mean of
     the two adjacent elements at interior nodes, the one element at the mesh ends."""
-    from slabtrack.solver import _point_operator
+    from slabtrack.solve.solver import _point_operator
 
     model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load", "clearance": 0.5}})
     u = np.random.default_rng(3).normal(size=model.mesh.n_dof)

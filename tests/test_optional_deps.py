@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from slabtrack.errors import ConfigError
+from slabtrack.base.errors import ConfigError
 
 
 def test_dask_executor_without_distributed_says_what_to_install(monkeypatch):

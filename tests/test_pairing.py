@@ -4,8 +4,8 @@ import numpy as np
 from scipy import special
 
 from slabtrack.mc.evaluate import Realisation
-from slabtrack.pairing import pairing
-from slabtrack.study import load_study
+from slabtrack.study.pairing import pairing
+from slabtrack.study.grid import load_study
 
 STUDY = """
 [study]
@@ -57,7 +57,7 @@ def test_cells_differing_in_cov_share_the_standard_normal_draws(tmp_path):
 
 
 def _z(spec, k):
-    from slabtrack.bed import _truncnorm_args
+    from slabtrack.inputs.bed import _truncnorm_args
 
     a, m, s = _truncnorm_args(spec)
     u = (special.ndtr((k - m) / s) - special.ndtr(a)) / special.ndtr(-a)

@@ -1,4 +1,4 @@
-"""Tests of slabtrack.plots: files written, images non-empty, units on every axis."""
+"""Tests of slabtrack.report.plots: files written, images non-empty, units on every axis."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from slabtrack import plots
+from slabtrack.report import plots
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -107,7 +107,7 @@ def test_no_pyplot_figures_are_left_open():
 
 def test_run_figures_irregularity_psd_and_contact_force(tmp_path):
     import slabtrack
-    from slabtrack.plots import plot_contact_force, plot_irregularity
+    from slabtrack.report.plots import plot_contact_force, plot_irregularity
 
     cfg = {"track": {"length": 10.0, "extension": 15.0}, "solver": {"dt": 2e-4},
            "irregularity": {"spectrum": "german_low", "wavelength_min": 1.0, "wavelength_max": 20.0}}

@@ -8,8 +8,8 @@ import pytest
 from click.testing import CliRunner
 
 from slabtrack.cli import main
-from slabtrack.config import load_config
-from slabtrack.precision import TARGETS, precision_summary, run_precision
+from slabtrack.config.loader import load_config
+from slabtrack.study.precision import TARGETS, precision_summary, run_precision
 from slabtrack.mc.store import open_store
 
 SMALL = """
@@ -202,7 +202,7 @@ def test_precision_study_report_states_precision_and_uses_paired_findings(small)
 
 
 def test_mesh_check_measures_the_sqrt_h_rule_for_iid_and_not_for_field(small):
-    from slabtrack.report_precision import mesh_check
+    from slabtrack.report.precision import mesh_check
 
     cfg = load_config(small / "small.toml")
     iid = mesh_check(cfg)

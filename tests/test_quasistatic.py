@@ -10,9 +10,9 @@ import pytest
 import scipy.linalg as sla
 
 from slabtrack.mc.evaluate import evaluate, evaluate_companion
-from slabtrack.quasistatic import COMPANION_OF, QS_PREFIX, Companion
-from slabtrack.results import summaries
-from slabtrack.solver import _factor, _stiffness, build_model, run_batch
+from slabtrack.solve.quasistatic import COMPANION_OF, QS_PREFIX, Companion
+from slabtrack.solve.results import summaries
+from slabtrack.solve.solver import _factor, _stiffness, build_model, run_batch
 
 
 def _short_config(vehicle: dict, extension: float) -> dict:

@@ -1,6 +1,6 @@
-"""Tests of slabtrack.study_plots and slabtrack.report on synthetic study datasets.
+"""Tests of slabtrack.report.study_plots and slabtrack.report.build on synthetic study datasets.
 
-The datasets are built here in the format of ``slabtrack.study.open_study`` (grid dims +
+The datasets are built here in the format of ``slabtrack.study.grid.open_study`` (grid dims +
 ``sample``, float64 outputs with units, ``done``, ``error``, attrs ``study``, ``n_samples``,
 ``seed``, ``slabtrack_version``), with normal random numbers whose CoV is a known function
 of the grid, so the module does not depend on study.py and the expected verdicts are known:
@@ -24,7 +24,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from slabtrack import report, study_plots
+from slabtrack.report import build as report
+
+from slabtrack.report import study_plots
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 CHROMIUM = "/usr/bin/chromium"
@@ -186,7 +188,7 @@ def test_cell_statistics_matches_describe_and_skips_undone():
     np.testing.assert_array_equal(S(st, "n_missing").values, n_not_done.values)
     assert int(S(st, "n_failed").sum()) == 2  # the two samples with an error message
     # every cell against stats.describe directly
-    from slabtrack.stats import describe
+    from slabtrack.stats.summary import describe
 
     for i, idx in enumerate(np.ndindex(2, 2, 2)):
         sel = dict(zip(("thickness", "cov", "speed"), idx))

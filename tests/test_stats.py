@@ -1,4 +1,4 @@
-"""Tests of slabtrack.stats: estimates, interval coverage, convergence, fits, tables.
+"""Tests of slabtrack.stats.summary: estimates, interval coverage, convergence, fits, tables.
 
 Tolerances are stated in standard errors (SE) of the estimator concerned; all random data
 come from fixed seeds, so every test is deterministic.
@@ -15,7 +15,7 @@ import pytest
 import xarray as xr
 from scipy import stats as sps
 
-from slabtrack import stats as st
+from slabtrack.stats import summary as st
 
 
 # --------------------------------------------------------------------------------------

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.stats as sps
 
-from slabtrack import stats
+from slabtrack.stats import summary as stats
 
 
 def _cov(a, axis=-1):

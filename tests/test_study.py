@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from slabtrack.errors import ConfigError
-from slabtrack.study import load_study, open_study, run_study
+from slabtrack.base.errors import ConfigError
+from slabtrack.study.grid import load_study, open_study, run_study
 
 TINY_BASE = {
     "track": {"length": 4.0, "extension": 3.0, "element_length": 0.5},
@@ -132,8 +132,8 @@ def test_open_and_report_a_partly_written_study(tmp_path):
     the report lists what is missing."""
     from slabtrack.mc.evaluate import evaluate
     from slabtrack.mc.store import StoreWriter, create_store
-    from slabtrack.report import build_report
-    from slabtrack.study import _cell_path
+    from slabtrack.report.build import build_report
+    from slabtrack.study.grid import _cell_path
 
     s = load_study(tiny(n=2))
     store = tmp_path / "st.zarr"

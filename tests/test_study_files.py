@@ -3,7 +3,7 @@ the file kind (irregularity tables, measured bed, conditioning points), and are 
 
 import numpy as np
 
-from slabtrack.study import load_study
+from slabtrack.study.grid import load_study
 
 
 def test_base_config_files_resolve_against_its_folder_not_the_working_directory(tmp_path, monkeypatch):

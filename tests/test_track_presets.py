@@ -4,13 +4,13 @@ published ranges (docs/track-types.md §6 and §7), not against numbers typed in
 import numpy as np
 import pytest
 
-from slabtrack.analytical_beams import periodic_supports_static
-from slabtrack.analytical_stack import BeamStack, stack_moving_load_response
-from slabtrack.errors import ConfigError
-from slabtrack import track_presets as tp
-from slabtrack.train_presets import Train, ave_s103
-from slabtrack.trackstack import Beam, Connection, TrackStack, build_stack, static_deflection
-from slabtrack.vehicle import GRAVITY, PRESETS, TenDofVehicle
+from slabtrack.analytical.beams import periodic_supports_static
+from slabtrack.analytical.stack import BeamStack, stack_moving_load_response
+from slabtrack.base.errors import ConfigError
+from slabtrack.model import track_presets as tp
+from slabtrack.model.train_presets import Train, ave_s103
+from slabtrack.model.trackstack import Beam, Connection, TrackStack, build_stack, static_deflection
+from slabtrack.model.vehicle import GRAVITY, PRESETS, TenDofVehicle
 
 #: static wheel load of the ICE 3 / AVE S103 coach (single-rail vehicle): g (Mc + 2 Mt + 4 Mw) / 8
 P0 = TenDofVehicle.build(PRESETS["ice3"]).static_wheel_load

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from slabtrack.analytical import winkler_beam_static
-from slabtrack.analytical_beams import periodic_supports_static, timoshenko_winkler_static
-from slabtrack.analytical_stack import BeamStack, stack_moving_load_response
-from slabtrack.errors import ConfigError
+from slabtrack.analytical.beams import periodic_supports_static, timoshenko_winkler_static
+from slabtrack.analytical.stack import BeamStack, stack_moving_load_response
+from slabtrack.base.errors import ConfigError
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from reference import assemble_sparse  # noqa: E402
-from slabtrack.track import Mesh, TrackProperties, assemble
-from slabtrack.trackstack import Beam, Connection, TrackStack, build_stack, static_deflection
+from slabtrack.model.track import Mesh, TrackProperties, assemble
+from slabtrack.model.trackstack import Beam, Connection, TrackStack, build_stack, static_deflection
 
 RAIL = Beam("rail", 6.65e6, 60.34)
 SLAB = Beam("slab", 233.3e6, 3500.0)

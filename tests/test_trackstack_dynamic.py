@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from slabtrack.analytical_stack import BeamStack, stack_moving_load_response
-from slabtrack.trackstack import Beam, Connection, TrackStack, build_stack
+from slabtrack.analytical.stack import BeamStack, stack_moving_load_response
+from slabtrack.model.trackstack import Beam, Connection, TrackStack, build_stack
 
 _spec = importlib.util.spec_from_file_location("reference", Path(__file__).resolve().parents[1] / "benchmarks" / "reference.py")
 reference = importlib.util.module_from_spec(_spec)

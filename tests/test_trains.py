@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import slabtrack
-from slabtrack.config import load_config
-from slabtrack.errors import ConfigError
-from slabtrack.solver import build_model, run_batch, static_solution
-from slabtrack.train_presets import ave_s103
-from slabtrack.vehicle import GRAVITY, PRESETS, TenDofVehicle
+from slabtrack.config.loader import load_config
+from slabtrack.base.errors import ConfigError
+from slabtrack.solve.solver import build_model, run_batch, static_solution
+from slabtrack.model.train_presets import ave_s103
+from slabtrack.model.vehicle import GRAVITY, PRESETS, TenDofVehicle
 
 SHORT = {"track": {"length": 20.0, "extension": 50.0, "element_length": 0.25},
          "solver": {"dt": 2e-4}, "vehicle": {"speed": "80 km/h"}}

@@ -1,4 +1,4 @@
-"""One spelling per unit (slabtrack.units): every unit slabtrack writes parses with pint and
+"""One spelling per unit (slabtrack.base.units): every unit slabtrack writes parses with pint and
 agrees, for the same quantity, between the netCDF result, the Zarr store, the stats CSV, the
 report CSVs and the figure labels."""
 
@@ -11,13 +11,15 @@ import numpy as np
 import pytest
 
 import slabtrack
-from slabtrack import report, stats, study_plots as sp
+from slabtrack.report import build as report
+from slabtrack.stats import summary as stats
+from slabtrack.report import study_plots as sp
 from slabtrack.mc import open_store, run_monte_carlo
 from slabtrack.mc.evaluate import evaluate
-from slabtrack.plots import _inverse_unit_label, _unit_label
-from slabtrack.report_data import cov_table
-from slabtrack.results import SUMMARY_UNITS
-from slabtrack.units import DIMENSIONLESS, bracket, parse_unit
+from slabtrack.report.plots import _inverse_unit_label, _unit_label
+from slabtrack.report.data import cov_table
+from slabtrack.solve.results import SUMMARY_UNITS
+from slabtrack.base.units import DIMENSIONLESS, bracket, parse_unit
 
 TINY = {"track": {"length": 6.0, "extension": 4.0, "element_length": 0.5},
         "vehicle": {"type": "moving_load", "speed": 10.0, "clearance": 1.0}, "solver": {"dt": 5e-4}}

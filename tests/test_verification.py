@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from slabtrack import analytical, verify
-from slabtrack.config import load_config, slab_properties
+from slabtrack.config.loader import load_config, slab_properties
 
 
 # the parametrized moving-load test and the sign-convention test share runs

@@ -29,7 +29,7 @@ import numpy as np
 import xarray as xr
 
 from slabtrack.mc import ChunkResult
-from slabtrack.seeding import sample_rng, sample_seed
+from slabtrack.inputs.seeding import sample_rng, sample_seed
 
 UNITS = {
     "max_deflection": "m",

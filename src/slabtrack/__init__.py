@@ -12,7 +12,7 @@ __version__ = "0.1.0"
 
 from . import analytical
 from .api import simulate
-from .config import load_config
-from .errors import ConfigError, SimulationError
+from .config.loader import load_config
+from .base.errors import ConfigError, SimulationError
 
 __all__ = ["__version__", "analytical", "load_config", "simulate", "ConfigError", "SimulationError"]

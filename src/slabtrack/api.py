@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import xarray as xr
 
-from . import kernel
-from .config import load_config
-from .errors import SimulationError
-from .results import to_dataset
-from .solver import run_batch
+from .solve import kernel
+from .config.loader import load_config
+from .base.errors import SimulationError
+from .solve.results import to_dataset
+from .solve.solver import run_batch
 
 __all__ = ["simulate"]
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import click
 
-from .errors import ConfigError, SimulationError
+from .base.errors import ConfigError, SimulationError
 
 
 def _resume_command() -> str:
@@ -148,7 +148,7 @@ def run(config, output, plot, force):
     import json
 
     from .api import simulate
-    from .config import load_config
+    from .config.loader import load_config
     from .outputs import config_inputs
 
     resolved = load_config(config)
@@ -165,7 +165,7 @@ def run(config, output, plot, force):
     _atomic_write(Path(output), lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
     written = [output]
     if plot:
-        from .plots import plot_contact_force, plot_irregularity, plot_run
+        from .report.plots import plot_contact_force, plot_irregularity, plot_run
 
         figures = [(plots[0], plot_run), (plots[1], plot_contact_force)]
         if "irregularity" in ds:
@@ -174,7 +174,7 @@ def run(config, output, plot, force):
             band = (irr.get("wavelength_min"), irr.get("wavelength_max")) if name not in (None, "none", "table") else None
             spectrum = name if band is not None else None
             if band is not None and None in band:
-                from .irregularity import DEFAULT_BANDS
+                from .inputs.irregularity import DEFAULT_BANDS
 
                 band = DEFAULT_BANDS[name]
             figures.append((plots[2],
@@ -195,7 +195,7 @@ def run(config, output, plot, force):
 @_friendly
 def config(preset):
     """Print a complete, commented configuration (TOML) that runs as is (or a study file)."""
-    from .config import preset_text
+    from .config.loader import preset_text
 
     click.echo(preset_text(preset), nl=False)
 
@@ -240,10 +240,10 @@ def verify(outdir, quick, force):
 def mc(config, n, precision, max_samples, store, executor, workers, scheduler, seed, chunk_size, keep, resume, force,
        no_progress):
     """Monte Carlo over the random inputs of CONFIG ([random], [irregularity])."""
-    from .config import load_config
+    from .config.loader import load_config
     from .mc import run_monte_carlo
     from .mc.evaluate import evaluate
-    from .precision import check_mode, format_rows, precision_summary, run_precision
+    from .study.precision import check_mode, format_rows, precision_summary, run_precision
     from .mc.store import store_info
     from .outputs import config_inputs
 
@@ -253,7 +253,7 @@ def mc(config, n, precision, max_samples, store, executor, workers, scheduler, s
     if any(Path(store).resolve() == p.resolve() for p in config_inputs(config, cfg)):
         raise ConfigError("--store", store, "is an input of this command; choose another name")
     if "random" in cfg:
-        from .bed import StiffnessSpec, describe_spec
+        from .inputs.bed import StiffnessSpec, describe_spec
 
         rnd = cfg["random"]
         bed = {k: v for k, v in rnd.items() if k != "pad"}
@@ -288,13 +288,13 @@ def mc(config, n, precision, max_samples, store, executor, workers, scheduler, s
 def stats(store, csv_path, failed, force):
     """Statistics of a Monte Carlo store: mean, sd, CoV (and dB), percentiles with intervals."""
     from .mc import open_store
-    from .precision import format_rows, is_precision_store, precision_summary, rows_csv
-    from .stats import describe_dataset, format_table, to_csv
+    from .study.precision import format_rows, is_precision_store, precision_summary, rows_csv
+    from .stats.summary import describe_dataset, format_table, to_csv
 
     if csv_path:
         _check_out(csv_path, (), force, "--csv")
     if (Path(store) / "study.json").is_file() and is_precision_store(Path(store), study=True):
-        from .precision import precision_study_rows
+        from .study.precision import precision_study_rows
 
         rows = precision_study_rows(store)
         click.echo(format_rows(rows, cells=True))
@@ -331,7 +331,7 @@ def plot(store, outdir, force):
     """Histograms with fitted densities and convergence figures of a Monte Carlo store."""
     from .mc import open_store
     from .outputs import check_output_dir
-    from .plots import plot_all
+    from .report.plots import plot_all
 
     ds = open_store(store)
     _warn_partial(ds, store)
@@ -362,8 +362,8 @@ def study(study_file, store, n, precision, max_samples, executor, workers, sched
           no_progress):
     """Run a grid of Monte Carlo cells (STUDY_FILE: a study TOML or a preset such as paper-table3)."""
     from .mc.store import store_info
-    from .precision import check_study_mode, run_study_precision
-    from .study import load_study, run_study
+    from .study.precision import check_study_mode, run_study_precision
+    from .study.grid import load_study, run_study
 
     check_study_mode(n, precision, max_samples, store)
     st = load_study(study_file)
@@ -398,8 +398,8 @@ def report(store, output, fmt, verification, force):
     """A self-contained report (HTML or Markdown, with CSV tables) of a study store."""
     import csv
 
-    from .report import build_report
-    from .study import open_study
+    from .report.build import build_report
+    from .study.grid import open_study
 
     inputs = [Path(verification) / "verification.csv"] if verification else []
     _check_out(output, inputs, force, "--output")
@@ -433,8 +433,8 @@ def report(store, output, fmt, verification, force):
 @_friendly
 def fit_bed(profile, output, unit, config, detrend, n_boot, seed, plot_dir, force):
     """Fit the random bed ([random] table) to a measured stiffness record PROFILE (CSV)."""
-    from .config import load_config
-    from .fitbed import fit_profile, random_toml, summary_lines
+    from .config.loader import load_config
+    from .fit.fitbed import fit_profile, random_toml, summary_lines
     from .outputs import check_output_dir, config_inputs
 
     cfg = load_config(config) if config else None
@@ -452,7 +452,7 @@ def fit_bed(profile, output, unit, config, detrend, n_boot, seed, plot_dir, forc
     else:
         click.echo(random_toml(pf, comments=False), nl=False)
     if plot_dir:
-        from .fitbed_plots import plot_fit
+        from .fit.plots import plot_fit
 
         paths = plot_fit(pf, plot_dir)
         click.echo(f"wrote {len(paths)} figures to {plot_dir}")
@@ -495,7 +495,7 @@ def _failed_table(ds) -> str:
 
 def _summary_view(ds):
     """The per-sample scalar summaries of a store, failed samples marked."""
-    from .results import SUMMARY_UNITS
+    from .solve.results import SUMMARY_UNITS
 
     inputs = ("bed_stiffness_mean", "bed_stiffness_cov", "irregularity_rms")
     names = [k for k in (*SUMMARY_UNITS, *inputs) if k in ds and ds[k].dims == ("sample",)]

@@ -5,7 +5,7 @@
 
 from __future__ import annotations
 
-from .config import MAX_ELEMENTS, MAX_STEPS, SCHEMA, Field
+from .config.loader import MAX_ELEMENTS, MAX_STEPS, SCHEMA, Field
 
 
 def _fmt_default(value) -> str:
@@ -50,7 +50,7 @@ def _rows(schema: dict, prefix: str):
 RANDOM = """
 ## `[random]` — random track-bed stiffness k2 (Monte Carlo runs)
 
-Validated by `slabtrack.bed.StiffnessSpec.from_dict`. Absent: the bed is deterministic. A `[random]`
+Validated by `slabtrack.inputs.bed.StiffnessSpec.from_dict`. Absent: the bed is deterministic. A `[random]`
 table with nothing but `[random.pad]` keeps the bed deterministic too (`track.bed.stiffness`).
 `slabtrack mc` and `slabtrack study` need `[random]`, `[random.pad]` or a random `[irregularity]`
 spectrum (`slabtrack config --preset paper-mc` prints a config with `[random]`).
@@ -76,7 +76,7 @@ spectrum (`slabtrack config --preset paper-mc` prints a config with `[random]`).
 IRREGULARITY = r"""
 ## `[irregularity]` — vertical rail irregularity η(x)
 
-Validated by `slabtrack.irregularity.IrregularitySpec.from_dict`; η is positive for a dip and
+Validated by `slabtrack.inputs.irregularity.IrregularitySpec.from_dict`; η is positive for a dip and
 enters the contact as δ = z_wheel − w_rail(x) − η(x). All components add up.
 
 | key | unit | default | constraint | meaning |
@@ -101,7 +101,7 @@ so it travels to remote workers, and `--resume` after the file changed is refuse
 
 
 def _vehicle_presets() -> str:
-    from .vehicle import PRESETS, VehicleParameters
+    from .model.vehicle import PRESETS, VehicleParameters
 
     names = VehicleParameters.names()
     lines = ["", "## Vehicle presets (`vehicle.preset`)", "",

@@ -1,7 +1,7 @@
 """Output paths: never overwrite an input, nor a file that slabtrack did not make.
 
 Every command that writes a file asks :func:`check_output` first. A path is refused (a
-one-line :class:`~slabtrack.errors.ConfigError`, unless ``force``) when
+one-line :class:`~slabtrack.base.errors.ConfigError`, unless ``force``) when
 
 * it is one of the run's inputs: the config or study file, a file the configuration names
   (an irregularity table or profile), the base config of a study; or
@@ -18,7 +18,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Iterable
 
-from .errors import ConfigError
+from .base.errors import ConfigError
 
 __all__ = ["check_output", "check_output_dir", "made_by_slabtrack", "config_inputs"]
 
@@ -113,8 +113,8 @@ def check_output_dir(folder, names: Iterable[str], inputs: Iterable = (), force:
 
 def config_inputs(config_path, cfg: dict | None = None) -> list[Path]:
     """The input files of a configuration: the file itself and every file it names (the
-    embedded tables of :mod:`slabtrack.inputfiles`, wherever they sit in the configuration)."""
-    from .inputfiles import is_embedded
+    embedded tables of :mod:`slabtrack.base.inputfiles`, wherever they sit in the configuration)."""
+    from .base.inputfiles import is_embedded
 
     out = [Path(config_path)] if config_path is not None else []
 

@@ -51,9 +51,9 @@ import numpy as np
 
 from . import analytical
 from .api import simulate
-from .config import load_config, slab_properties, vehicle_parameters
-from .solver import build_model, static_solution
-from .vehicle import TenDofVehicle
+from .config.loader import load_config, slab_properties, vehicle_parameters
+from .solve.solver import build_model, static_solution
+from .model.vehicle import TenDofVehicle
 
 __all__ = [
     "LOAD", "SPEEDS_KMH", "BED_STIFFNESSES", "STATIC_TABLE", "TOLERANCES",

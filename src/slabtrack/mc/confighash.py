@@ -5,7 +5,7 @@ keys, no insignificant whitespace, no NaN/inf) together with its SHA-256 hash. R
 compares the hash; when it differs, :func:`config_diff` names the differing entries as dotted
 keys so that the user sees what changed.
 
-The canonical JSON, hash and flattening live in :mod:`slabtrack.canonical` (below the config
+The canonical JSON, hash and flattening live in :mod:`slabtrack.base.canonical` (below the config
 layer) and are re-exported here.
 """
 
@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from slabtrack.canonical import canonical_json, config_hash, flatten, normalise_config
+from slabtrack.base.canonical import canonical_json, config_hash, flatten, normalise_config
 
 __all__ = ["canonical_json", "config_hash", "normalise_config", "flatten", "config_diff"]
 

@@ -3,7 +3,7 @@
 ``evaluate`` is the picklable function the runner sends to workers. For every sample index it
 draws the random inputs from their own streams (bed stiffness k2, optional pad stiffness k1,
 optional rail irregularity), runs one passage from the static equilibrium, and returns the
-per-sample summaries of :func:`slabtrack.results.summaries`. A sample that fails (diverges,
+per-sample summaries of :func:`slabtrack.solve.results.summaries`. A sample that fails (diverges,
 contact iteration fails) is recorded with its error message; the others go on.
 
 Models and samplers are cached per process, keyed by the configuration, so a worker builds
@@ -14,14 +14,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..bed import StiffnessSampler, StiffnessSpec
-from ..config import config_to_json, load_config
-from ..errors import ConfigError
-from ..quasistatic import COMPANION_OF, QS_PREFIX, Companion
-from ..results import SUMMARY_UNITS, summaries, to_dataset
-from ..seeding import sample_rng, sample_seed
-from ..solver import build_model, run_batch
-from .. import kernel
+from ..inputs.bed import StiffnessSampler, StiffnessSpec
+from ..config.loader import config_to_json, load_config
+from ..base.errors import ConfigError
+from ..solve.quasistatic import COMPANION_OF, QS_PREFIX, Companion
+from ..solve.results import SUMMARY_UNITS, summaries, to_dataset
+from ..inputs.seeding import sample_rng, sample_seed
+from ..solve.solver import build_model, run_batch
+from ..solve import kernel
 from .types import ChunkResult
 
 __all__ = ["evaluate", "evaluate_companion", "Realisation", "prepare", "total_irregularity", "is_random",
@@ -54,12 +54,12 @@ class Realisation:
                                             n_samples, root_seed, "pad")
         self.irregularity = None
         if "irregularity" in cfg:
-            from ..irregularity import IrregularitySpec
+            from ..inputs.irregularity import IrregularitySpec
 
             self.irregularity = IrregularitySpec.from_dict(cfg["irregularity"], element_length=None)
 
     def companion(self):
-        """The quasi-static companion of this run's model (built once, :mod:`slabtrack.quasistatic`)."""
+        """The quasi-static companion of this run's model (built once, :mod:`slabtrack.solve.quasistatic`)."""
         if getattr(self, "_companion", None) is None:
             self._companion = Companion(self.model)
         return self._companion
@@ -74,7 +74,7 @@ class Realisation:
         k_pad = self.pad.sample(index) if self.pad is not None else None
         eta = None
         if self.irregularity is not None:
-            from ..irregularity import build_profile
+            from ..inputs.irregularity import build_profile
 
             mesh = self.model.mesh
             dx = irregularity_spacing(self.irregularity, mesh.element_length)
@@ -88,7 +88,7 @@ def total_irregularity(eta) -> np.ndarray | None:
     """The whole η (m) on the grid of ``eta`` = (grid, x0, dx[, defects]), defects included."""
     if eta is None:
         return None
-    from ..irregularity import defects_at
+    from ..inputs.irregularity import defects_at
 
     grid = np.asarray(eta[0], float)
     if len(eta) > 3 and eta[3]:
@@ -104,7 +104,7 @@ def is_random(cfg: dict) -> bool:
     irr = cfg.get("irregularity")
     if irr is None:
         return False
-    from ..irregularity import IrregularitySpec
+    from ..inputs.irregularity import IrregularitySpec
 
     spec = IrregularitySpec.from_dict(irr, element_length=None)
     return spec.psd is not None and spec.amplitude_scale > 0

@@ -31,7 +31,7 @@ from contextlib import contextmanager
 from numbers import Integral
 from urllib.parse import urlsplit
 
-from slabtrack.errors import ConfigError
+from slabtrack.base.errors import ConfigError
 
 __all__ = ["EXECUTORS", "SerialExecutor", "make_executor", "check_executor_kind", "cpu_count"]
 

@@ -21,7 +21,7 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
-from slabtrack.errors import ConfigError
+from slabtrack.base.errors import ConfigError
 from slabtrack.mc.executors import check_executor_kind, check_workers, make_executor
 from slabtrack.mc.confighash import canonical_json
 from slabtrack.mc.store import (StoreWriter, check_creatable, check_resumable, consolidate, create_store,
@@ -60,7 +60,7 @@ def default_chunk_size(remaining: int, n_workers: int) -> int:
     interruption and the memory of a chunk result small, and the per-chunk overhead (pickling,
     one store write, ≈ 10 ms) stays small against a lane group of ≈ 1 s.
     """
-    from slabtrack.lanegen import LANES  # light import: no numba in the runner
+    from slabtrack.solve.lanegen import LANES  # light import: no numba in the runner
 
     size = math.ceil(max(1, math.ceil(remaining / (16 * max(1, n_workers)))) / LANES) * LANES
     return int(min(MAX_DEFAULT_CHUNK, size))
@@ -225,7 +225,7 @@ def run_monte_carlo(
     worker processes). It computes the samples ``indices`` (int64, sorted) of the run with
     root seed ``root_seed`` and ``n_samples`` samples; the random inputs of sample ``i`` must
     depend only on ``(config, root_seed, n_samples, i)``, drawn from
-    ``slabtrack.seeding.sample_rng(root_seed, i, stream)``, which makes the stored results
+    ``slabtrack.inputs.seeding.sample_rng(root_seed, i, stream)``, which makes the stored results
     bit-identical whatever the executor, number of workers and chunk size. It returns a
     :class:`~slabtrack.mc.types.ChunkResult` whose ``indices`` are those samples, with
     ``summaries`` (float64 (n,), NaN where a sample failed), ``inputs`` ((n, ...)), ``errors``

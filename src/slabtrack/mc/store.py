@@ -59,7 +59,7 @@ import numpy as np
 import xarray as xr
 import zarr
 
-from slabtrack.errors import ConfigError
+from slabtrack.base.errors import ConfigError
 from slabtrack.mc.confighash import canonical_json, config_diff, config_hash
 from slabtrack.mc.types import ChunkResult
 

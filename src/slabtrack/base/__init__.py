@@ -1,0 +1,1 @@
+"""Layer 0: errors, units, input-file embedding and canonical JSON -- no other slabtrack imports."""

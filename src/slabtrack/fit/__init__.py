@@ -1,0 +1,1 @@
+"""Layer 7: fitting the random bed to measured stiffness records."""

@@ -1,0 +1,1 @@
+"""Layer 7: figures, findings and the HTML/Markdown report."""

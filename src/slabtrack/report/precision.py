@@ -1,0 +1,291 @@
+"""The report of a study run to a precision target: multi-fidelity cell statistics, paired
+findings, the precision reached per cell, and the mesh dependence of an ``iid`` bed.
+
+:func:`slabtrack.report.build.build_report` calls :func:`apply` when the study store was made with
+``--precision`` (``open_study`` sets ``precision_store``). The cell statistics of the four
+paper quantities become the multi-fidelity estimates (docs/theory.md §13.2); the "change"
+findings use the paired interval of :func:`slabtrack.stats.multifidelity.paired_change` and the "trend"
+findings the paired slope of :func:`slabtrack.stats.multifidelity.paired_trend` per grid line, instead of
+the overlap of independent intervals (docs/theory.md §13.3).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import findings as fd
+from . import study_plots as sp
+from ..stats.multifidelity import CellSamples, paired_change, paired_trend
+from ..solve.quasistatic import QS_PREFIX
+
+__all__ = ["apply", "mesh_check"]
+
+_STATS = ("mean", "mean_lo", "mean_hi", "sd", "sd_lo", "sd_hi", "cov", "cov_lo", "cov_hi", "cov_db",
+          "cov_db_lo", "cov_db_hi")
+
+
+class _Cells:
+    """Cell folders, manifests and samples of a precision study store."""
+
+    def __init__(self, store):
+        from ..study.precision import _manifest
+
+        self.store = Path(store)
+        meta = json.loads((self.store / "study.json").read_text())
+        self.dims, self.coords, self.target = meta["dims"], meta["coords"], meta.get("target")
+        self.meta = {}
+        for idx in itertools.product(*(range(len(c)) for c in self.coords)):
+            path = self.store / "cells" / ("cell_" + "_".join(map(str, idx)))
+            if (path / "precision.json").exists():
+                m = _manifest(path)
+                if m.get("n"):
+                    self.meta[idx] = (path, m)
+        self._cache = {}
+
+    def index(self, where: dict):
+        idx = []
+        for d, c in zip(self.dims, self.coords):
+            if d in where:
+                hit = [i for i, v in enumerate(c) if np.isclose(float(v), float(where[d]), rtol=1e-9, atol=1e-12)]
+                if not hit:
+                    return None
+                idx.append(hit[0])
+            elif len(c) == 1:
+                idx.append(0)
+            else:
+                return None
+        return tuple(idx)
+
+    def samples(self, idx, var, n=None, N=None) -> CellSamples | None:
+        from ..study.precision import _values
+
+        if idx not in self.meta:
+            return None
+        path, m = self.meta[idx]
+        n = min(n or m["n"], m["n"])
+        N = min(N or m["N"], m["N"])
+        key = (idx, var, n, N)
+        if key not in self._cache:
+            dyn = _values(path / "dynamic", [var, QS_PREFIX + var], n)
+            rest = _values(path / "companion", [QS_PREFIX + var], N)[QS_PREFIX + var][n:] if N > n else ()
+            self._cache[key] = CellSamples(dyn[var], dyn[QS_PREFIX + var], rest)
+        return self._cache[key]
+
+    def common(self, idxs):
+        ms = [self.meta[i][1] for i in idxs if i in self.meta]
+        if len(ms) != len(idxs):
+            return None
+        return min(m["n"] for m in ms), min(m["N"] for m in ms)
+
+
+def apply(ctx: dict, store, n_boot: int = 1000) -> None:
+    """Replace the statistics and findings of a report context ``ctx`` by the precision-run ones."""
+    cells = _Cells(store)
+    from .data import cov_table
+
+    mf = _mf_statistics(ctx["stats"], cells, n_boot)
+    ctx["cov_rows"] = cov_table(ctx["ds"], ctx["stats"])
+    for row in ctx["cov_rows"]:  # the fixed-n columns stay; estimator, N and VRF beside them
+        idx = cells.index({d: row[d] for d in cells.dims if d in row})
+        for (var, i), d in mf.items():
+            if i == idx:
+                q = var.removeprefix("obs_")
+                row.update({f"{q}_N": d["N"], f"{q}_estimator": d["estimator"], f"{q}_vrf": d["vrf_cov"],
+                            f"{q}_precision": (d["cov_hi"] - d["cov_lo"]) / (2 * d["cov"])})
+    for row in ctx["findings"]:
+        if row.get("rule") == "change" and row["id"].startswith("S") and row.get("value") is not None:
+            _paired_change_row(row, cells, n_boot)
+        elif row.get("rule") == "trend":
+            _paired_trend_row(row, cells, n_boot)
+    reached = [m["precision_reached"] for _, m in cells.meta.values()]
+    n_dyn = [m["n"] for _, m in cells.meta.values()]
+    n_comp = [m["N"] for _, m in cells.meta.values()]
+    short = sum(not m["target_reached"] for _, m in cells.meta.values())
+    ctx.setdefault("extra_summary", []).extend([
+        ("precision target", f"±{100 * cells.target:g} % (relative half-width of the 95 % CoV interval of the four "
+                             "paper quantities)"),
+        ("precision reached", f"±{100 * min(reached):.1f} % to ±{100 * max(reached):.1f} % over the cells"
+                              + (f"; {short} cells stopped at the caps before the target" if short else
+                                 "; every cell reached the target")),
+        ("dynamic samples per cell (n)", f"{min(n_dyn)} to {max(n_dyn)}"),
+        ("companion samples per cell (N)", f"{min(n_comp)} to {max(n_comp)}"),
+        ("statistics (paper quantities)", "multi-fidelity estimators with the quasi-static companion "
+                                          "(docs/theory.md §13.2); findings: paired intervals (§13.3)"),
+    ])
+    ctx["precision_cells"] = [{**{d: cells.coords[k][i] for k, (d, i) in enumerate(zip(cells.dims, idx))},
+                               "n": m["n"], "N": m["N"], "precision": m["precision_reached"],
+                               "target_reached": m["target_reached"]} for idx, (_, m) in sorted(cells.meta.items())]
+
+
+def _mf_statistics(stats, cells: _Cells, n_boot: int) -> dict:
+    """Overwrite the per-cell statistics with the multi-fidelity ones; returns them by (var, cell)."""
+    from ..stats.multifidelity import mf_describe
+
+    out = {}
+    for var, st in stats.items():
+        da = st[var]
+        dims = [d for d in da.dims if d != "statistic"]
+        for idx in cells.meta:
+            where = {d: cells.coords[k][i] for k, (d, i) in enumerate(zip(cells.dims, idx))}
+            sel = {d: where[d] for d in dims if d in where}
+            if len(sel) != len(dims):
+                continue
+            cs = cells.samples(idx, var)
+            d = mf_describe(cs.y, cs.x, cs.x_rest, n_boot=n_boot)
+            out[(var, idx)] = d
+            for name in _STATS:
+                da.loc[{**sel, "statistic": name}] = d[name]
+    return out
+
+
+def _paired_change_row(row, cells: _Cells, n_boot: int) -> None:
+    """A speed-change finding (S1–S6) with the paired interval."""
+    claims = {"S1": ("obs_rail_displacement", 50, 80), "S2": ("obs_rail_displacement", 50, 120),
+              "S3": ("obs_rail_displacement", 50, 160), "S4": ("obs_slab_displacement", 50, 80),
+              "S5": ("obs_slab_displacement", 50, 120), "S6": ("obs_slab_displacement", 50, 160)}
+    if row["id"] not in claims:
+        return
+    var, v0, v1 = claims[row["id"]]
+    base = {sp.THICKNESS: 0.2, sp.BED_COV: 0.1}
+    ia, ib = cells.index({**base, sp.SPEED: v0}), cells.index({**base, sp.SPEED: v1})
+    common = cells.common([ia, ib]) if ia is not None and ib is not None else None
+    if common is None:
+        return
+    res = paired_change(cells.samples(ia, var, *common), cells.samples(ib, var, *common), "cov", n_boot=n_boot)
+    paper = float(row["paper"].split()[0])
+    ch, lo, hi = res["change"], res["change_lo"], res["change_hi"]
+    row.update(value=ch, lo=lo, hi=hi, verdict=fd._change_verdict(ch, lo, hi, paper),
+               value_kind="relative change of the CoV (lo/hi: paired 95 % interval)",
+               measured=f"CoV change {fd._pct(ch)} (paired interval {fd._pct(lo)} to {fd._pct(hi)}; "
+                        f"{res['estimator']}, n = {res['n']}, N = {res['N']})")
+    base_note = row.get("note", "").split("; ")[0]
+    base_note = base_note if base_note.startswith(("theory", "the paper")) else ""
+    signif = lo > 0 or hi < 0
+    sign_ok = np.sign(ch) == np.sign(paper)
+    mag_ok = abs(100 * ch - paper) <= fd.PP_TOLERANCE or 100 * lo <= paper <= 100 * hi
+    extra = ("change not significant (paired interval includes 0)" if not signif else
+             "direction agrees, magnitude differs" if sign_ok and not mag_ok else
+             "measured change has the opposite sign" if not sign_ok else "")
+    row["note"] = "; ".join(p for p in (base_note, extra) if p)
+    row["rule"] = "change (paired)"
+
+
+def _paired_trend_row(row, cells: _Cells, n_boot: int) -> None:
+    """A trend finding: paired slope of ln(statistic) along the axis, per grid line."""
+    claims = {"S7": ("obs_rail_displacement", sp.THICKNESS, +1, "cov"), "S8": ("obs_rail_moment", sp.SPEED, -1, "cov"),
+              "S9": ("obs_slab_moment", sp.SPEED, -1, "cov"), "C1a": ("obs_rail_displacement", sp.BED_COV, +1, "cov"),
+              "C1b": ("obs_slab_displacement", sp.BED_COV, +1, "cov"), "C2": ("obs_rail_displacement", sp.SPEED, -1, "cov"),
+              "C3a": ("obs_rail_displacement", sp.BED_COV, +1, "sd"), "C3b": ("obs_slab_displacement", sp.BED_COV, +1, "sd"),
+              "C5a": ("obs_rail_moment", sp.BED_COV, +1, "cov"), "C5b": ("obs_slab_moment", sp.BED_COV, +1, "cov")}
+    if row["id"] not in claims or not cells.meta:
+        return
+    var, along, sign, stat = claims[row["id"]]
+    if along not in cells.dims:
+        return
+    k = cells.dims.index(along)
+    others = [range(len(c)) if j != k else [None] for j, c in enumerate(cells.coords)]
+    agree = opp = total = 0
+    slopes = []
+    for line in itertools.product(*others):
+        idxs = [tuple(i if j != k else m for j, i in enumerate(line)) for m in range(len(cells.coords[k]))]
+        common = cells.common(idxs)
+        if common is None:
+            continue
+        res = paired_trend([cells.samples(i, var, *common) for i in idxs], cells.coords[k], stat, n_boot=n_boot)
+        total += 1
+        slopes.append(res["slope"])
+        want = "increasing" if sign > 0 else "decreasing"
+        agree += res["verdict"] == want
+        opp += res["verdict"] not in (want, "undecided")
+    if total == 0:
+        return
+    word = "increase" if sign > 0 else "decrease"
+    row.update(value=float(np.median(slopes)), lo=float(np.min(slopes)), hi=float(np.max(slopes)),
+               value_kind=f"median over the lines of d ln {stat} / d {along} (lo/hi: min/max)",
+               measured=f"{agree}/{total} lines with a paired slope significantly in the claimed direction ({word}), "
+                        f"{opp} significantly opposite, {total - agree - opp} undecided")
+    if agree >= total / 2 and agree > opp:
+        row["verdict"] = fd.REPRODUCED
+    elif opp >= total / 2 and opp > agree:
+        row["verdict"] = fd.CONTRADICTED
+    else:
+        row["verdict"] = fd.UNDECIDED
+    row["rule"] = "trend (paired)"
+
+
+def mesh_check(cfg: dict, n_samples: int = 400, seed: int = 0) -> dict:
+    """CoV of the companion's observation-point outputs at the element size h and at h/2.
+
+    For an ``iid`` bed every output CoV scales with sqrt(h) (docs/theory.md §13.5): the ratio
+    CoV(h) / CoV(h/2) is then about sqrt(2) = 1.41; for a correlated ``field`` about 1.
+    Companion-only samples (no time stepping): a second or two.
+
+    Returns
+    -------
+    dict
+        ``h`` (m), and per quantity of :data:`slabtrack.study.precision.TARGETS` ``(cov_h,
+        cov_h2, ratio)``.
+    """
+    import copy
+
+    from ..mc.evaluate import evaluate_companion
+    from ..study.precision import TARGETS
+
+    h = cfg["track"]["element_length"]
+    half = copy.deepcopy(cfg)
+    half["track"]["element_length"] = h / 2
+    out = {"h": h}
+    res = [evaluate_companion(c, np.arange(n_samples), seed, n_samples) for c in (cfg, half)]
+    for q in TARGETS:
+        a, b = (r.summaries[QS_PREFIX + q] for r in res)
+        ca, cb = np.nanstd(a, ddof=1) / np.nanmean(a), np.nanstd(b, ddof=1) / np.nanmean(b)
+        out[q] = (float(ca), float(cb), float(ca / cb))
+    return out
+
+
+def iid_note(ds) -> str:
+    """The prominent note of a study whose bed model is ``iid``, with the √h rule as this
+    study's first cell measures it (:func:`mesh_check`); "" for other bed models."""
+    from ..mc.store import open_store
+
+    definition = ds.attrs.get("study", "{}")
+    try:
+        while isinstance(definition, str):
+            definition = json.loads(definition)
+    except (TypeError, ValueError):
+        return ""
+    if not isinstance(definition, dict):
+        return ""
+    base = definition.get("base")
+    if not isinstance(base, dict):
+        return ""
+    grid_models = definition.get("grid", {}).get("random.model", [])
+    model = (base.get("random") or {}).get("model")
+    if model != "iid" and "iid" not in grid_models:
+        return ""
+    store = ds.attrs.get("store_path")
+    text = ("The track bed of this study is 'iid' (one independent value per finite element): every output CoV "
+            "then depends on the element size h and falls as sqrt(h) when the mesh is refined, so the CoVs "
+            "below describe this mesh, not the track (docs/theory.md §13.5). Compare the study preset "
+            "paper-table3-field (a correlated bed).")
+    if not store:
+        return text
+    first = Path(store) / "cells" / ("cell_" + "_".join("0" for _ in sp.grid_dims(ds)))
+    if (first / "dynamic").exists():
+        first = first / "dynamic"
+    try:
+        cfg = json.loads(json.dumps(open_store(first).attrs["config"]))
+        if isinstance(cfg, str):
+            cfg = json.loads(cfg)
+        chk = mesh_check(cfg)
+    except Exception as exc:  # noqa: BLE001 - the note stands without the measurement
+        return text + f" (the h/2 check could not run: {type(exc).__name__})"
+    parts = [f"{sp.QUANTITY_LABELS.get(q, q)} {a:.4g} → {b:.4g} (ratio {r:.2f})" for q, (a, b, r) in
+             ((q, chk[q]) for q in ("obs_rail_displacement", "obs_slab_displacement", "obs_rail_moment",
+                                    "obs_slab_moment"))]
+    return text + (f" Measured with the quasi-static companion on the first cell (400 samples), CoV at "
+                   f"h = {chk['h']:g} m → h/2: " + "; ".join(parts) + "; the sqrt(h) rule predicts a ratio of 1.41.")
