@@ -140,3 +140,28 @@ def test_bad_component_input_names_the_key():
         build_stack(TrackStack((RAIL,), (Connection(np.ones(7)),)), 0.0, 0.25, 40)
     with pytest.raises(ConfigError, match="one connection under each beam"):
         build_stack(TrackStack((RAIL, SLAB), (Connection(5e8),)), 0.0, 0.25, 40)
+
+
+@pytest.mark.parametrize("preset", ["paper", "rheda2000", "crts3"])
+def test_stiffness_map_equals_the_assembly_of_each_realisation_to_1e12(preset):
+    """K0 + B_bed k_bed + B_pad k_pad (the operator of the kernel and the companion) against
+    build_stack with the same per-element bed and per-element / per-support pads."""
+    from slabtrack.model import track_presets
+    from slabtrack.model.trackstack import replace_connection, stiffness_map
+
+    st = getattr(track_presets, preset)()
+    h = {"paper": 0.25, "rheda2000": 0.1625, "crts3": 0.105}[preset]  # h divides the seat spacing and the joints
+    n_el = int(round(40.0 / h))
+    smap = stiffness_map(st, 0.0, h, n_el)
+    nominal = build_stack(st, 0.0, h, n_el)
+    rng = np.random.default_rng(3)
+    n_pad = nominal.supports[0].size if st.connections[0].discrete else n_el
+    k_pad = float(np.mean(st.connections[0].stiffness)) * rng.uniform(0.5, 1.5, n_pad)
+    k_bed = float(np.mean(st.connections[-1].stiffness)) * rng.uniform(0.5, 1.5, n_el)
+    cons = (replace_connection(st.connections[0], k_pad),) + st.connections[1:-1] + (replace_connection(st.connections[-1], k_bed),)
+    K = build_stack(TrackStack(st.beams, cons), 0.0, h, n_el).K
+    got = smap.stiffness(k_bed, k_pad)
+    assert np.abs(got - K).max() <= 1e-12 * np.abs(K).max()
+    # and the random values really enter, far above that tolerance: doubled pads change K
+    assert np.abs(smap.stiffness(k_bed, 2 * k_pad) - K).max() > 1e-7 * np.abs(K).max()
+    assert np.abs(smap.stiffness(2 * k_bed, k_pad) - K).max() > 1e-7 * np.abs(K).max()

@@ -30,7 +30,8 @@ import scipy.linalg as sla
 from . import fem
 from ..base.errors import ConfigError
 
-__all__ = ["Beam", "Connection", "TrackStack", "StackModel", "build_stack", "static_deflection", "point_load_vector",
+__all__ = ["Beam", "Connection", "TrackStack", "StackModel", "StiffnessMap", "build_stack", "stiffness_map",
+           "replace_connection", "static_deflection", "point_load_vector",
            "timoshenko_stiffness", "timoshenko_shape_functions"]
 
 _TOL = 1e-9
@@ -315,39 +316,123 @@ def build_stack(stack: TrackStack, x_left: float, element_length: float, n_eleme
             scatter(K, pair, pair, np.broadcast_to(kd, (jn.size, 2, 2)))
     for ci, con in enumerate(stack.connections):
         key = f"track.connections[{ci}]"
-        upper = ci
-        lower = ci + 1 if ci + 1 < nb else None
-        if not con.discrete:
-            kk = per(f"{key}.stiffness", con.stiffness, n_elements)
-            cc = per(f"{key}.damping", con.damping, n_elements)
-            # ∫ k (w_u - w_l)^2 / 2 dx with each beam's own interpolation
-            du = el_dofs[upper]
-            for band, val in ((K, kk), (C, cc)):
-                scatter(band, du, du, val[:, None, None] * patterns[upper])
-                if lower is not None:
-                    dl = el_dofs[lower]
-                    cross = val[:, None, None] * _element_pattern(stack.beams[upper], h, stack.beams[lower])
-                    scatter(band, dl, dl, val[:, None, None] * patterns[lower])
-                    scatter(band, du, dl, -cross)
-                    scatter(band, dl, du, -np.swapaxes(cross, 1, 2))
-            continue
-        idx = supports[ci]
-        kk = per(f"{key}.stiffness", con.stiffness, idx.size)
-        cc = per(f"{key}.damping", con.damping, idx.size)
-        for bi in (upper, lower):
-            if bi is not None and np.any(joints[bi][idx]):
-                bad = nodes[idx[joints[bi][idx]][0]]
-                raise ConfigError(f"{key}.offset", con.offset, f"a discrete support at x = {bad:g} m falls on a joint of the {stack.beams[bi].name}")
-        wu = dofs[upper, idx, 0, 0]
-        if lower is None:
-            cols = wu[:, None]
-            mat = np.ones((1, 1))
-        else:
-            cols = np.stack([wu, dofs[lower, idx, 0, 0]], axis=1)
-            mat = np.array([[1.0, -1.0], [-1.0, 1.0]])
+        n_val = n_elements if not con.discrete else supports[ci].size
+        kk = per(f"{key}.stiffness", con.stiffness, n_val)
+        cc = per(f"{key}.damping", con.damping, n_val)
         for band, val in ((K, kk), (C, cc)):
-            scatter(band, cols, cols, val[:, None, None] * mat)
+            for rows, cols, pat, owner in _connection_terms(stack, ci, h, nodes, dofs, el_dofs, joints, supports, patterns):
+                scatter(band, rows, cols, val[owner][:, None, None] * pat)
     return StackModel(stack, nodes, dofs, hb, M, C, K, tuple(supports))
+
+
+def _connection_terms(stack, ci, h, nodes, dofs, el_dofs, joints, supports, patterns):
+    """The stiffness (or damping) of connection ``ci`` as blocks linear in its values.
+
+    Returns ``[(rows, cols, pat, owner), …]`` (rows, cols (m, a) DOFs; pat (m, a, b)): the
+    connection adds ``value[owner[i]] * pat[i]`` at ``(rows[i], cols[i])`` for every block i,
+    ``value`` per element (continuous) or per support (discrete), in the order of assembly.
+    """
+    con = stack.connections[ci]
+    nb = len(stack.beams)
+    upper = ci
+    lower = ci + 1 if ci + 1 < nb else None
+    if not con.discrete:
+        n_el = el_dofs[0].shape[0]
+        owner = np.arange(n_el)
+        du = el_dofs[upper]
+        terms = [(du, du, np.broadcast_to(patterns[upper], (n_el, 4, 4)), owner)]
+        if lower is not None:
+            dl = el_dofs[lower]
+            cross = np.broadcast_to(_element_pattern(stack.beams[upper], h, stack.beams[lower]), (n_el, 4, 4))
+            terms += [(dl, dl, np.broadcast_to(patterns[lower], (n_el, 4, 4)), owner),
+                      (du, dl, -cross, owner), (dl, du, -np.swapaxes(cross, 1, 2), owner)]
+        return terms
+    idx = supports[ci]
+    key = f"track.connections[{ci}]"
+    for bi in (upper, lower):
+        if bi is not None and np.any(joints[bi][idx]):
+            bad = nodes[idx[joints[bi][idx]][0]]
+            raise ConfigError(f"{key}.offset", con.offset, f"a discrete support at x = {bad:g} m falls on a joint of the {stack.beams[bi].name}")
+    wu = dofs[upper, idx, 0, 0]
+    if lower is None:
+        cols = wu[:, None]
+        mat = np.ones((1, 1))
+    else:
+        cols = np.stack([wu, dofs[lower, idx, 0, 0]], axis=1)
+        mat = np.array([[1.0, -1.0], [-1.0, 1.0]])
+    return [(cols, cols, np.broadcast_to(mat, (idx.size,) + mat.shape), np.arange(idx.size))]
+
+
+@dataclass(frozen=True)
+class StiffnessMap:
+    """The stiffness of a stack as an affine map of its random layer values.
+
+    ``K = K0 + (B_bed @ k_bed + B_pad @ k_pad).reshape(K0.shape)`` in full band storage
+    (:class:`StackModel`), with ``k_bed`` the modulus of the lowest connection per element
+    (N/m^2) and ``k_pad`` the stiffness of the top connection (the rail fastenings) per element
+    (continuous, N/m^2) or per support (discrete, N/m). It is the same assembly as
+    :func:`build_stack` (the blocks of :func:`_connection_terms`), so it agrees with it to
+    round-off; a realisation's stiffness costs one sparse product.
+
+    Attributes
+    ----------
+    K0 : ndarray (n_dof, 2 half_band + 1)
+        Beams, dowels and every connection other than the top and the lowest one.
+    B_bed : scipy.sparse.csr_matrix (n_dof (2 half_band + 1), n_elements)
+    B_pad : scipy.sparse.csr_matrix (n_dof (2 half_band + 1), n_elements or n_supports)
+    half_band : int
+    """
+
+    K0: np.ndarray
+    B_bed: object
+    B_pad: object
+    half_band: int
+
+    def stiffness(self, k_bed, k_pad) -> np.ndarray:
+        """K (n_dof, 2 half_band + 1) for per-element ``k_bed`` and per-element/support ``k_pad``."""
+        return self.K0 + (self.B_bed @ np.asarray(k_bed, float) + self.B_pad @ np.asarray(k_pad, float)).reshape(self.K0.shape)
+
+
+def stiffness_map(stack: TrackStack, x_left: float, element_length: float, n_elements: int) -> StiffnessMap:
+    """K0 and the sparse maps of the random bed and pad stiffness (:class:`StiffnessMap`).
+
+    The stack needs at least two beams (the pads and the bed are different connections).
+    """
+    import scipy.sparse as sps
+
+    if len(stack.beams) < 2:
+        raise ConfigError("track.layers", len(stack.beams), "a random bed and pad need at least two beams")
+    cons = list(stack.connections)
+    zero = [replace_connection(c, 0.0) for c in (cons[0], cons[-1])]
+    base = build_stack(TrackStack(stack.beams, tuple([zero[0]] + cons[1:-1] + [zero[1]])), x_left, element_length, n_elements)
+    hb, n = base.half_band, base.n_dof
+    h = float(element_length)
+    nodes, dofs = base.nodes, base.dofs
+    el = np.arange(n_elements)
+    el_dofs = [np.concatenate([dofs[bi, el, 1], dofs[bi, el + 1, 0]], axis=1) for bi in range(len(stack.beams))]
+    joints = [np.zeros(nodes.size, bool) for _ in stack.beams]
+    for bi in range(len(stack.beams)):
+        joints[bi][:] = dofs[bi, :, 1, 0] != dofs[bi, :, 0, 0]
+    patterns = [_element_pattern(b, h) for b in stack.beams]
+
+    def matrix(ci):
+        flat, owner, vals = [], [], []
+        for rows, cols, pat, own in _connection_terms(stack, ci, h, nodes, dofs, el_dofs, joints, base.supports, patterns):
+            r = np.broadcast_to(rows[:, :, None], pat.shape)
+            c = np.broadcast_to(cols[:, None, :], pat.shape)
+            flat.append((r * (2 * hb + 1) + hb + c - r).ravel())
+            owner.append(np.broadcast_to(own[:, None, None], pat.shape).ravel())
+            vals.append(np.asarray(pat).ravel())
+        n_own = n_elements if not stack.connections[ci].discrete else base.supports[ci].size
+        return sps.coo_matrix((np.concatenate(vals), (np.concatenate(flat), np.concatenate(owner))),
+                              shape=(n * (2 * hb + 1), n_own)).tocsr()
+
+    return StiffnessMap(base.K, matrix(len(cons) - 1), matrix(0), hb)
+
+
+def replace_connection(con: Connection, stiffness) -> Connection:
+    """``con`` with another stiffness (a number, or one value per element / support)."""
+    return Connection(stiffness, con.damping, con.spacing, con.offset)
 
 
 def point_load_vector(model: StackModel, loads) -> np.ndarray:
