@@ -10,11 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from slabtrack.solve import kernel
-
-from slabtrack.solve import kernel_lanes
-
-from slabtrack.solve import lanegen
+from slabtrack.solve import kernel, kernel_lanes, kernel_one, kernelgen
 from slabtrack.config.loader import load_config
 from slabtrack.solve.solver import aligned, build_model, run_batch
 
@@ -36,10 +32,11 @@ def _beds(model, S, seed, spread=0.3):
     return model.props.k_bed[None, :] * rng.uniform(1 - spread, 1 + spread, size=(S, model.mesh.n_elements))
 
 
-def test_generated_kernel_is_in_sync_with_its_template():
-    text = Path(kernel_lanes.__file__).read_text()
-    assert text == lanegen.generated_source(), "regenerate with: python -m slabtrack.solve.lanegen"
-    assert kernel_lanes.LANES == lanegen.LANES
+def test_generated_kernels_are_in_sync_with_their_template():
+    for module, lanes in ((kernel_one, 1), (kernel_lanes, kernelgen.LANES)):
+        text = Path(module.__file__).read_text()
+        assert text == kernelgen.generated_source(lanes), "regenerate with: python -m slabtrack.solve.kernelgen"
+        assert module.LANES == lanes
 
 
 def test_vehicle_with_irregularity_and_random_pad_bit_identical_including_a_padded_group():
@@ -87,22 +84,25 @@ def test_a_failing_lane_does_not_disturb_the_others_and_keeps_its_exact_failure_
     _assert_identical(scalar, lanes)
 
 
-def test_lane_solve_equals_scalar_solve_per_lane():
+@pytest.mark.parametrize("solve", ["band_solve_v1", "band_solve_general"])
+def test_lane_solve_equals_one_realisation_solve_per_lane(solve):
     model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load", "clearance": 0.5}})
     from slabtrack.solve.solver import _factor, _stiffness
 
+    op = model.op
     n, L = model.mesh.n_dof, kernel_lanes.LANES
+    args = () if solve == "band_solve_v1" else (op.half_band, op.prof_fwd, op.prof_bwd)
     Us, bs, xs = [], [], []
     for lane in range(L):
         k = model.props.k_bed * (1 + 0.2 * lane)
         cb = _factor(_stiffness(model, k, model.props.k_pad) + model.coef[1] * model.C + model.coef[0] * model.M)
-        Us.append(kernel.factor_arrays(cb).reshape(n + 7, 8))
+        Us.append(kernel.factor_arrays(cb))
         bs.append(np.random.default_rng(lane).normal(size=n))
-        x = np.zeros(n)
-        kernel.band_solve(Us[-1].ravel(), bs[-1], x)
-        xs.append(x)
+        x = np.zeros((n, 1))
+        getattr(kernel_one, solve)(Us[-1][..., None], *args, bs[-1][:, None], x)
+        xs.append(x[:, 0])
     xl = aligned(np.zeros((n, L)))
-    kernel_lanes.band_solve_lanes(aligned(np.stack(Us, -1)), aligned(np.stack(bs, -1)), xl)
+    getattr(kernel_lanes, solve)(aligned(np.stack(Us, -1)), *args, aligned(np.stack(bs, -1)), xl)
     assert np.array_equal(xl, np.stack(xs, -1))
 
 

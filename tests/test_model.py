@@ -6,7 +6,7 @@ import scipy.linalg as sla
 
 from slabtrack.model import fem
 
-from slabtrack.solve import kernel
+from slabtrack.solve import kernel, kernel_one
 from slabtrack.model.contact import hertz_coefficient, static_compression
 from slabtrack.solve.solver import build_model, _factor, _stiffness
 from slabtrack.model.track import band_matvec
@@ -40,29 +40,50 @@ def test_shape_functions_interpolate_cubics_exactly():
     assert np.allclose(fem.shape_second_derivative(xi, L) @ dofs, d2f(xi * L))
 
 
-def test_stencil_rhs_equals_band_products():
+def test_stencil_rhs_and_band_rows_equal_band_products():
+    """The two right-hand sides of the kernel (the two-beam stencil and the general band rows of
+    the operator) against r = M p + C q from the assembled band matrices."""
     model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load", "clearance": 0.5}})
+    op = model.op
+    assert op.uniform_two_beam
     n = model.mesh.n_dof
     rng = np.random.default_rng(0)
-    u, v, a = rng.normal(size=(3, n))
+    u, v, a = rng.normal(size=(3, n, 1))
     c = model.coef
-    r = np.zeros(n)
-    kernel.track_rhs(u, v, a, c, model.props.rail_mass, model.props.slab_mass, model.props.c_pad,
-                     model.props.c_bed, model.mesh.element_length, np.zeros(n // 2), np.zeros(n // 2), r)
-    ref = band_matvec(model.M, c[0] * u + c[2] * v + c[3] * a) + band_matvec(model.C, c[1] * u + c[4] * v + c[5] * a)
-    assert np.allclose(r, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    ref = band_matvec(model.M, c[0] * u[:, 0] + c[2] * v[:, 0] + c[3] * a[:, 0]) + \
+        band_matvec(model.C, c[1] * u[:, 0] + c[4] * v[:, 0] + c[5] * a[:, 0])
+    r = np.zeros((n, 1))
+    kernel_one.stencil_rhs(u, v, a, c, *op.stencil, op.h, r)
+    assert np.allclose(r[:, 0], ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    r2 = np.zeros((n, 1))
+    kernel_one.band_rhs(u, v, a, c, op.rnz, op.rcols, op.rM, op.rC, np.zeros((n, 1)), np.zeros((n, 1)), r2)
+    assert np.allclose(r2[:, 0], ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
 
 
-def test_band_solve_matches_lapack():
-    model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load", "clearance": 0.5}})
-    n = model.mesh.n_dof
-    Kh = _stiffness(model, model.props.k_bed, model.props.k_pad) + model.coef[1] * model.C + model.coef[0] * model.M
+@pytest.mark.parametrize("preset", ["paper", "rheda2000", "crts3"])
+def test_band_solves_match_lapack(preset):
+    """The unrolled solve the operator picks (paper: 4 DOFs/node, Rheda 2000: 6) and the runtime
+    loop over the factor's profile (any numbering; CRTS III has joints) against LAPACK."""
+    from slabtrack.model import track_presets
+    from slabtrack.solve.operator import build_operator
+
+    h = {"paper": 0.25, "rheda2000": 0.1625, "crts3": 0.105}[preset]
+    n_el = int(round(12.0 / h))
+    op = build_operator(getattr(track_presets, preset)(), -h * (n_el // 2), h, n_el, (0.0, 1.0), [0.5])
+    assert op.solve_kind == {"paper": 1, "rheda2000": 2, "crts3": 0}[preset]
+    a0, a1 = 4 / 1e-4**2, 2 / 1e-4
+    Kh = op.model.K + a1 * op.model.C + a0 * op.model.M
     cb = _factor(Kh)
-    b = np.random.default_rng(1).normal(size=n)
-    x = np.zeros(n)
-    kernel.band_solve(kernel.factor_arrays(cb), b, x)
-    ref = sla.cho_solve_banded((cb, True), b)
-    assert np.allclose(x, ref, rtol=1e-12, atol=1e-14 * np.abs(ref).max())
+    U = kernel.factor_arrays(cb)[..., None]
+    b = np.random.default_rng(1).normal(size=(op.n_dof, 1))
+    ref = sla.cho_solve_banded((cb, True), b[:, 0])
+    x = np.zeros_like(b)
+    kernel_one.band_solve_general(U, op.half_band, op.prof_fwd, op.prof_bwd, b, x)
+    assert np.allclose(x[:, 0], ref, rtol=1e-12, atol=1e-14 * np.abs(ref).max())
+    if op.solve_kind:
+        xu = np.zeros_like(b)
+        getattr(kernel_one, f"band_solve_v{op.solve_kind}")(U, b, xu)
+        assert np.array_equal(xu, x)  # the same operations in the same order
 
 
 def test_total_bed_reaction_equals_load_in_static_fe():
@@ -109,16 +130,23 @@ def test_hertz_static_compression_95um_at_80kN():
     assert static_compression(80e3, hertz_coefficient(0.46)) == pytest.approx(95.3e-6, rel=2e-3)
 
 
+@pytest.mark.filterwarnings("ignore:the wheels do not all pass")
 def test_kernel_nodal_moments_equal_the_documented_recovery():
-    """Envelope moments (closed form in the kernel) = −EI w'' from the shape functions, mean of
-    the two adjacent elements at interior nodes, the one element at the mesh ends."""
-    from slabtrack.solve.solver import _point_operator
-
-    model = build_model({"track": {"length": 5.0, "extension": 1.0}, "vehicle": {"type": "moving_load", "clearance": 0.5}})
+    """Envelope moments of the operator = −EI w'' from the Hermite shape functions, mean of the
+    two adjacent elements at interior nodes, the one element at the mesh ends."""
+    model = build_model({"track": {"length": 5.0, "extension": 0.0}, "vehicle": {"type": "moving_load", "clearance": 0.5}})
+    op, h = model.op, model.mesh.element_length
     u = np.random.default_rng(3).normal(size=model.mesh.n_dof)
     last = model.mesh.n_nodes - 1
-    for node in (0, 1, 7, last):
-        for beam, EI in ((0, model.props.rail_EI), (2, model.props.slab_EI)):
-            idx, coef = _point_operator(model.mesh, float(model.mesh.nodes[node]), beam, "M", EI)
-            got = kernel._node_moment(u, 4 * node + beam, node, last, model.mesh.element_length, EI)
-            assert got == pytest.approx(coef @ u[idx], rel=1e-12), (node, beam)
+    assert op.zone_nodes[0] == 0 and op.zone_nodes[-1] == last
+    for kz, node in enumerate(op.zone_nodes):
+        for beam, q, EI in ((0, kernel.E_RAIL_M, model.props.rail_EI), (1, kernel.E_SLAB_M, model.props.slab_EI)):
+            n = op.env_n[q, kz]
+            got = op.env_cu[q, kz, :n] @ u[op.env_idx[q, kz, :n]]
+            B = fem.shape_second_derivative
+            ends = []
+            if node > 0:  # the element to the left, at its end
+                ends.append(-EI * B(1.0, h) @ u[4 * (node - 1) + 2 * beam + np.array([0, 1, 4, 5])])
+            if node < last:  # the element to the right, at its start
+                ends.append(-EI * B(0.0, h) @ u[4 * node + 2 * beam + np.array([0, 1, 4, 5])])
+            assert got == pytest.approx(np.mean(ends), rel=1e-12, abs=1e-9 * EI), (node, beam)

@@ -60,7 +60,7 @@ def default_chunk_size(remaining: int, n_workers: int) -> int:
     interruption and the memory of a chunk result small, and the per-chunk overhead (pickling,
     one store write, ≈ 10 ms) stays small against a lane group of ≈ 1 s.
     """
-    from slabtrack.solve.lanegen import LANES  # light import: no numba in the runner
+    from slabtrack.solve.kernelgen import LANES  # light import: no numba in the runner
 
     size = math.ceil(max(1, math.ceil(remaining / (16 * max(1, n_workers)))) / LANES) * LANES
     return int(min(MAX_DEFAULT_CHUNK, size))

@@ -118,19 +118,22 @@ def assemble(mesh: Mesh, props: TrackProperties) -> tuple[np.ndarray, np.ndarray
 
 
 def band_to_lower(band: np.ndarray) -> np.ndarray:
-    """Full band (n, 15) → LAPACK lower band storage (8, n): ``ab[d, j] = A[j + d, j]``."""
-    n = band.shape[0]
-    ab = np.zeros((HALF_BAND + 1, n))
-    for d in range(HALF_BAND + 1):
-        ab[d, : n - d] = band[d:, HALF_BAND - d]
+    """Full band (n, 2 hb + 1) → LAPACK lower band storage (hb + 1, n): ``ab[d, j] = A[j + d, j]``
+    (hb from the width; 7 for the double beam)."""
+    n, w = band.shape
+    hb = (w - 1) // 2
+    ab = np.zeros((hb + 1, n))
+    for d in range(hb + 1):
+        ab[d, : n - d] = band[d:, hb - d]
     return ab
 
 
 def band_matvec(band: np.ndarray, x: np.ndarray) -> np.ndarray:
     """y = A x for a full band matrix (reference helper for tests and set-up; not the hot loop)."""
-    n = band.shape[0]
+    n, w = band.shape
+    hb = (w - 1) // 2
     y = np.zeros_like(x, dtype=float)
-    for k in range(-HALF_BAND, HALF_BAND + 1):
+    for k in range(-hb, hb + 1):
         lo, hi = max(0, -k), min(n, n - k)
-        y[lo:hi] += band[lo:hi, HALF_BAND + k] * x[lo + k : hi + k]
+        y[lo:hi] += band[lo:hi, hb + k] * x[lo + k : hi + k]
     return y

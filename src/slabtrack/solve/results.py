@@ -107,6 +107,9 @@ def to_dataset(batch, s: int = 0) -> xr.Dataset:
         "rail_moment": (2, "N m", "rail bending moment M = -EI w'' (sagging positive)"),
         "slab_moment": (3, "N m", "slab bending moment M = -EI w'' (sagging positive)"),
     }
+    op = model.op
+    for qn in range(len(hist), obs.shape[1]):  # further beams of a stack (base layer, …)
+        hist[op.obs_names[qn]] = (qn, op.obs_units[qn], op.obs_long[qn])
     for name, (qn, unit, long) in hist.items():
         data[name] = (("time", "x_obs"), obs[:, qn, :], {"units": unit, "long_name": long})
     data["contact_force"] = (("time", "wheel"), batch.rec_F[:, :, s],
@@ -134,11 +137,9 @@ def to_dataset(batch, s: int = 0) -> xr.Dataset:
         delta[0] = (batch.static_F[:, s] / model.CH) ** (2 / 3)
         data["contact_compression"] = (("time", "wheel"), delta,
                                        {"units": "m", "long_name": "Hertz compression δ (≤ 0: contact lost)"})
-    env = {
-        "rail_displacement": (kernel.E_RAIL_W, "m"), "slab_displacement": (kernel.E_SLAB_W, "m"),
-        "rail_moment": (kernel.E_RAIL_M, "N m"), "slab_moment": (kernel.E_SLAB_M, "N m"),
-        "pad_force": (kernel.E_PAD_F, "N/m"), "bed_force": (kernel.E_BED_F, "N/m"),
-    }
+    # the operator's zone quantities: the paper track's six (kernel.E_*) first, then those of
+    # further beams and connections; a discrete connection's force is per support (N)
+    env = {name: (q, unit) for q, (name, unit) in enumerate(zip(op.env_names, op.env_units))}
     for name, (q, unit) in env.items():
         data[f"{name}_max"] = ("x", batch.env_max[q, :, s], {"units": unit, "long_name": f"max over time of {name.replace('_', ' ')}"})
         data[f"{name}_min"] = ("x", batch.env_min[q, :, s], {"units": unit, "long_name": f"min over time of {name.replace('_', ' ')}"})
@@ -160,7 +161,9 @@ def to_dataset(batch, s: int = 0) -> xr.Dataset:
         "max_contact_iterations": int(batch.n_iter_max[s]),
         "n_steps": int(model.n_steps),
         "status": batch.error_message(s) or "ok",
-        "moment_recovery": "M = -EI w'' from the Hermite shape functions; at nodes the mean of the two adjacent elements",
+        "moment_recovery": ("M = -EI w'' from the Hermite shape functions (Timoshenko beams: the element end "
+                            "moments, M = EI dphi/dx); at nodes the mean of the two adjacent elements"),
+        "track_layers": ", ".join(b.name for b in op.stack.beams),
     })
     return ds
 

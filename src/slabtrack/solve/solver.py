@@ -14,12 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..model import fem
 from . import kernel
+from .operator import TrackOperator, build_operator
 from ..config.loader import load_config, slab_properties, vehicle_cars
 from ..model.contact import hertz_coefficient
 from ..base.errors import ConfigError, SimulationError
-from ..model.track import Mesh, TrackProperties, assemble, band_matvec, band_to_lower
+from ..model.track import Mesh, TrackProperties, band_matvec, band_to_lower
+from ..model.trackstack import Beam, Connection, TrackStack
 from ..model.vehicle import MovingLoads, TrainVehicle
 
 __all__ = ["Model", "BatchResult", "build_model", "run_batch", "static_solution"]
@@ -48,6 +49,11 @@ class Model:
     zone_nodes: np.ndarray
     window: int  # column window of the nominal track (:func:`_column_window`), 0 for moving loads
     mass_factor: np.ndarray  # banded Cholesky factor of M (consistent initial accelerations)
+    op: TrackOperator | None = None  # the track operator of the kernel (every track array)
+
+    @property
+    def stack(self) -> TrackStack:
+        return self.op.stack
 
     @property
     def n_wheels(self) -> int:
@@ -69,40 +75,37 @@ def newmark_coefficients(dt: float, beta: float, gamma: float) -> np.ndarray:
                      gamma / beta - 1, dt / 2 * (gamma / beta - 2)])
 
 
-def _point_operator(mesh: Mesh, x: float, beam: int, quantity: str, EI: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sparse (dof indices, coefficients) of w or M = -EI w'' of ``beam`` (0 rail, 2 slab) at x."""
-    h = mesh.element_length
-    e, xi = mesh.locate(x)
-    idx = np.zeros(8, dtype=np.int64)
-    coef = np.zeros(8)
-    dofs = 4 * e + beam + np.array([0, 1, 4, 5])
-    if quantity == "w":
-        idx[:4], coef[:4] = dofs, fem.shape_functions(xi, h)
-        return idx, coef
-    tol = 1e-9
-    node = e if xi < tol else (e + 1 if xi > 1 - tol else -1)
-    if node > 0 and node < mesh.n_nodes - 1:  # interior node: average of the two elements
-        left = 4 * (node - 1) + beam + np.array([0, 1, 4, 5])
-        right = 4 * node + beam + np.array([0, 1, 4, 5])
-        idx[:4], coef[:4] = left, -0.5 * EI * fem.shape_second_derivative(1.0, h)
-        idx[4:], coef[4:] = right, -0.5 * EI * fem.shape_second_derivative(0.0, h)
-        return idx, coef
-    idx[:4], coef[:4] = dofs, -EI * fem.shape_second_derivative(xi, h)
-    return idx, coef
+def _paper_stack(cfg: dict, n_el: int) -> TrackStack:
+    """The paper's two-beam track from the configuration's track keys: rail and slab
+    (Euler–Bernoulli) on a continuous pad layer and a continuous bed (per-element moduli)."""
+    tr = cfg["track"]
+    slab_EI, slab_mass = slab_properties(cfg)
+    k_bed = np.broadcast_to(np.asarray(tr["bed"]["stiffness"], dtype=float), (n_el,)).copy()
+    return TrackStack((Beam("rail", tr["rail"]["EI"], tr["rail"]["mass"]), Beam("slab", slab_EI, slab_mass)),
+                      (Connection(np.full(n_el, tr["pad"]["stiffness"]), tr["pad"]["damping"]),
+                       Connection(k_bed, tr["bed"]["damping"])))
 
 
-def _operators(mesh: Mesh, props: TrackProperties, points: np.ndarray, quantities) -> tuple[np.ndarray, np.ndarray]:
-    idx = np.zeros((len(points), len(quantities), 8), dtype=np.int64)
-    coef = np.zeros((len(points), len(quantities), 8))
-    EI = {0: props.rail_EI, 2: props.slab_EI}
-    for i, x in enumerate(points):
-        for qn, (beam, q) in enumerate(quantities):
-            idx[i, qn], coef[i, qn] = _point_operator(mesh, x, beam, q, EI[beam])
-    return idx, coef
+def _properties(stack: TrackStack, n_el: int, n_pad: int) -> TrackProperties:
+    """Rail, slab and the nominal random layers of a stack (pad per element or per support)."""
+    rail, slab = stack.beams[0], stack.beams[1]
+    pad, bed = stack.connections[0], stack.connections[-1]
+    return TrackProperties(rail.EI, rail.mass, slab.EI, slab.mass,
+                           np.broadcast_to(np.asarray(pad.stiffness, float), (n_pad,)).copy(), float(np.mean(pad.damping)),
+                           np.broadcast_to(np.asarray(bed.stiffness, float), (n_el,)).copy(), float(np.mean(bed.damping)))
 
 
-def build_model(config) -> Model:
+def build_model(config, stack: TrackStack | None = None) -> Model:
     """Resolve ``config`` and build the realisation-independent parts of the model.
+
+    Parameters
+    ----------
+    config : dict, path or None
+        The run configuration (mesh, vehicle, solver, outputs; and the paper track's keys).
+    stack : TrackStack, optional
+        The track; default the paper's two-beam track from the configuration's track keys.
+        The mesh (``track.element_length``, ``track.extension``) must put a node on every
+        discrete support and joint of the stack.
 
     Warnings about the configuration itself are given by the caller's ``load_config``; this
     re-resolution is silent, only the warnings about the run geometry come from here."""
@@ -115,12 +118,12 @@ def build_model(config) -> Model:
     h = tr["element_length"]
     n_el = int(round((tr["length"] + 2 * tr["extension"]) / h))
     mesh = Mesh(-tr["extension"], h, n_el, (0.0, tr["length"]))
-    slab_EI, slab_mass = slab_properties(cfg)
-    k_bed = np.broadcast_to(np.asarray(tr["bed"]["stiffness"], dtype=float), (n_el,)).copy()
-    props = TrackProperties(tr["rail"]["EI"], tr["rail"]["mass"], slab_EI, slab_mass,
-                            np.full(n_el, tr["pad"]["stiffness"]), tr["pad"]["damping"],
-                            k_bed, tr["bed"]["damping"])
-    M, C, K_nominal = assemble(mesh, props)
+    if stack is None:
+        stack = _paper_stack(cfg, n_el)
+    obs_x = np.asarray(cfg["output"]["observation_points"], dtype=float)
+    op = build_operator(stack, mesh.x_left, h, n_el, mesh.zone, obs_x)
+    props = _properties(stack, n_el, op.n_pad)
+    M, C, K_nominal = op.model.M, op.model.C, op.model.K
     if veh["type"] == "ten_dof":
         cars = vehicle_cars(cfg)
         vehicle = TrainVehicle.build(cars, veh["single_rail"])
@@ -155,26 +158,21 @@ def build_model(config) -> Model:
     CH = cfg["contact"]["coefficient"] or hertz_coefficient(radius, cfg["contact"]["profile"])
     if vehicle is not None and not veh["single_rail"] and cfg["contact"]["coefficient"] is None:
         CH *= 2.0  # whole-track model: the two wheels of an axle act in parallel
-    obs_x = np.asarray(cfg["output"]["observation_points"], dtype=float)
-    quantities = [(0, "w"), (2, "w"), (0, "M"), (2, "M")]
-    obs_idx, obs_coef = _operators(mesh, props, obs_x, quantities)
-    zone_nodes = mesh.zone_nodes()
     coef = newmark_coefficients(dt, sol["beta"], sol["gamma"])
     # the column window is taken from the nominal track, so it is the same for every realisation
     # and every grouping of realisations into batches (K̂⁻¹ columns decay with a0 M, which all share)
-    window = _column_window(mesh, _factor(K_nominal + coef[1] * C + coef[0] * M)) if vehicle is not None else 0
+    window = _column_window(op, _factor(K_nominal + coef[1] * C + coef[0] * M)) if vehicle is not None else 0
     return Model(cfg, mesh, props, M, C, vehicle, loads, start + rel, speed, dt, n_steps, coef, CH,
-                 obs_x, obs_idx, obs_coef, zone_nodes, window, _factor(M))
+                 obs_x, op.obs_idx, op.obs_coef, op.zone_nodes, window, _factor(M), op)
 
 
 def _stiffness(model: Model, k_bed: np.ndarray, k_pad: np.ndarray) -> np.ndarray:
-    props = TrackProperties(model.props.rail_EI, model.props.rail_mass, model.props.slab_EI,
-                            model.props.slab_mass, k_pad, 0.0, k_bed, 0.0)
-    return assemble(model.mesh, props)[2]
+    """K (full band) of a realisation: bed per element, pad per element or per support."""
+    return model.op.stiffness(k_bed, k_pad)
 
 
 def _factor(band: np.ndarray) -> np.ndarray:
-    """Lower banded Cholesky factor in LAPACK storage (8, n)."""
+    """Lower banded Cholesky factor in LAPACK storage (hb + 1, n)."""
     try:
         return sla.cholesky_banded(band_to_lower(band), lower=True)
     except np.linalg.LinAlgError:
@@ -183,7 +181,7 @@ def _factor(band: np.ndarray) -> np.ndarray:
 
 def _unit_load(model: Model, x: float) -> tuple[np.ndarray, np.ndarray]:
     e, xi = model.mesh.locate(x)
-    return 4 * e + np.array([0, 1, 4, 5]), fem.shape_functions(xi, model.mesh.element_length)
+    return model.op.rail_dofs[e], model.op.rail_shape(xi)
 
 
 def static_solution(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta0: np.ndarray,
@@ -240,12 +238,12 @@ class BatchResult:
 
     model: Model
     times: np.ndarray
-    rec_obs: np.ndarray  # (n_rec, 4, n_obs, S): rail w, slab w, rail M, slab M
+    rec_obs: np.ndarray  # (n_rec, n_obs_q, n_obs, S): rail w, slab w, rail M, slab M (+ further beams' w, M)
     rec_F: np.ndarray  # (n_rec, nw, S)
     rec_z: np.ndarray  # (n_rec, 10 per car, S)
     rec_zdd: np.ndarray
     rec_delta: np.ndarray
-    env_max: np.ndarray  # (6, n_zone, S)
+    env_max: np.ndarray  # (n_env, n_zone, S): the operator's zone quantities (kernel.E_* first)
     env_min: np.ndarray
     summ: np.ndarray  # (N_SUMMARY, S)
     loss_steps: np.ndarray  # (nw, S)
@@ -255,7 +253,8 @@ class BatchResult:
     n_iter_max: np.ndarray
     static_F: np.ndarray  # (nw, S)
     k_bed: np.ndarray | None = None
-    obs_max: np.ndarray | None = None  # (4, n_obs, S): max over time at the observation points
+    obs_max: np.ndarray | None = None  # (n_obs_q, n_obs, S): max over time at the observation points
+    k_pad: np.ndarray | None = None
 
     def error_message(self, s: int) -> str:
         if self.status[s] == kernel.OK:
@@ -268,17 +267,18 @@ class BatchResult:
         return f"run {what} at time step {step} (t = {t:.6g} s), wheel {j + 1} at x = {x:.4g} m"
 
 
-def _column_window(mesh: Mesh, cb: np.ndarray) -> int:
+def _column_window(op: TrackOperator, cb: np.ndarray) -> int:
     """Number of DOFs around a wheel outside which columns of K̂⁻¹ are below 1e-17 of their peak."""
-    n = mesh.n_dof
-    node = mesh.n_nodes // 2
+    n = op.n_dof
+    e = op.nodes.size // 2
+    d0 = int(op.rail_dofs[e, 0])
     width = 0
     for d in (0, 1):
         rhs = np.zeros(n)
-        rhs[4 * node + d] = 1.0
+        rhs[op.rail_dofs[e, d]] = 1.0
         g = np.abs(sla.cho_solve_banded((cb, True), rhs))
         big = np.nonzero(g > 1e-17 * g.max())[0]
-        width = max(width, big.max() - 4 * node, 4 * node - big.min())
+        width = max(width, big.max() - d0, d0 - big.min())
     return int(min(n, 2 * (1.5 * width) + 16))
 
 
@@ -298,7 +298,8 @@ class _Start:
     d0: np.ndarray
     klin: np.ndarray
     eta_w: np.ndarray
-    obs0: np.ndarray  # (4, n_obs) outputs at the observation points in the static state
+    obs0: np.ndarray  # (n_obs_q, n_obs) outputs at the observation points in the static state
+    env_scale: np.ndarray  # (n_env, n_zone) layer stiffness of the force quantities
 
 
 def _start(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta_column, eta, x_steps, tol: float) -> _Start:
@@ -312,16 +313,16 @@ def _start(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta_column, eta, 
     P0 = F.copy()
     d0 = (P0 / model.CH) ** (2 / 3)
     klin = 1.5 * model.CH ** (2 / 3) * P0 ** (1 / 3)
-    n_obs = model.obs_x.size
-    obs0 = np.zeros((4, n_obs))
+    n_obs, nq = model.obs_x.size, model.obs_idx.shape[1]
+    obs0 = np.zeros((nq, n_obs))
     for o in range(n_obs):
-        for qn in range(4):
+        for qn in range(nq):
             obs0[qn, o] = model.obs_coef[o, qn] @ u[model.obs_idx[o, qn]]
     v, a = convected_start(model, u)
     zd, zdd = np.zeros(nv), np.zeros(nv)
     if nv:  # wheels start rolling on the irregular rail: ż_w = v η'(x_w)
         zd[model.vehicle.wheel_dofs] = model.speed * slope0
-    return _Start(u, v, a, z, zd, zdd, F, U, P0, d0, klin, eta_w, obs0)
+    return _Start(u, v, a, z, zd, zdd, F, U, P0, d0, klin, eta_w, obs0, model.op.env_scale(k_bed, k_pad))
 
 
 def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
@@ -334,8 +335,9 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
     model : Model
     k_bed : ndarray (S, n_el)
         Track-bed modulus per element (N/m²).
-    k_pad : ndarray (S, n_el), optional
-        Rail-pad modulus per element (N/m²); default the configured constant.
+    k_pad : ndarray (S, n_el) or (S, n_supports), optional
+        Rail-pad stiffness: per element (N/m²) for a continuous pad layer, per fastening (N/m)
+        for discrete fastenings; default the nominal track's.
     eta : (grid (n_grid,) or (n_grid, S), x0, dx[, defects]), optional
         Rail irregularity (m, positive = dip) on a uniform grid starting at x0 (m); optional
         analytic defects (:class:`slabtrack.inputs.irregularity.Defect`) added exactly at the wheels.
@@ -347,8 +349,15 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
     """
     k_bed = np.atleast_2d(np.asarray(k_bed, dtype=float))
     S, n_el = k_bed.shape
-    k_pad = np.broadcast_to(model.props.k_pad if k_pad is None else np.asarray(k_pad, float), (S, n_el))
-    mesh, cfg = model.mesh, model.cfg
+    if n_el != model.mesh.n_elements:
+        raise ConfigError("bed.stiffness", f"{n_el} values", f"needs one value per element ({model.mesh.n_elements})")
+    n_pad = model.op.n_pad
+    k_pad = np.asarray(model.props.k_pad if k_pad is None else k_pad, float)
+    if k_pad.shape[-1] != n_pad:
+        what = "fastening" if model.op.pad.discrete else "element"
+        raise ConfigError("pad.stiffness", f"{k_pad.shape[-1]} values", f"needs one value per {what} ({n_pad})")
+    k_pad = np.broadcast_to(k_pad, (S, n_pad))
+    cfg = model.cfg
     nw = model.n_wheels
     grid = None
     if eta is not None:
@@ -360,19 +369,19 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
     rec_every = cfg["output"]["record_every"] if record else 0
     n_rec = model.n_steps // rec_every + 1 if record else 1
     n_obs, nz = model.obs_x.size, model.zone_nodes.size
+    n_oq, n_env = model.obs_idx.shape[1], len(model.op.env_names)
     out = BatchResult(
         model, model.dt * max(rec_every, 1) * np.arange(n_rec),
-        np.zeros((n_rec, 4, n_obs, S)), np.zeros((n_rec, nw, S)), np.zeros((n_rec, nv, S)),
+        np.zeros((n_rec, n_oq, n_obs, S)), np.zeros((n_rec, nw, S)), np.zeros((n_rec, nv, S)),
         np.zeros((n_rec, nv, S)), np.zeros((n_rec, nw, S)),
-        np.full((kernel.N_ENV, nz, S), -np.inf), np.full((kernel.N_ENV, nz, S), np.inf),
+        np.full((n_env, nz, S), -np.inf), np.full((n_env, nz, S), np.inf),
         np.zeros((kernel.N_SUMMARY, S)), np.zeros((nw, S), np.int64), np.zeros(S, np.int64),
         np.zeros(S, np.int64), np.zeros(S, np.int64), np.zeros(S, np.int64), np.zeros((nw, S)))
     out.summ[kernel.S_FMAX], out.summ[kernel.S_FMIN] = -np.inf, np.inf
     out.k_bed = k_bed
-    out.obs_max = np.zeros((4, n_obs, S))
+    out.k_pad = np.array(k_pad)
+    out.obs_max = np.zeros((n_oq, n_obs, S))
     ctx = _KernelContext(model, tol, rec_every)
-    kpad_node = _nodal(k_pad)[model.zone_nodes]
-    kbed_node = _nodal(k_bed)[model.zone_nodes]
     x_steps = model.wheel_positions(model.dt * np.arange(model.n_steps + 1))
     from .kernel_lanes import LANES
 
@@ -388,113 +397,83 @@ def run_batch(model: Model, k_bed: np.ndarray, k_pad: np.ndarray | None = None,
     for members in groups:
         starts = {s: start(s) for s in members}
         if len(members) == 1:
-            ctx.run_scalar(out, members[0], starts[members[0]], kpad_node, kbed_node)
+            ctx.run(out, members, starts, 1)
             continue
-        ctx.run_lanes(out, members, starts, kpad_node, kbed_node)
+        ctx.run(out, members, starts, LANES)
         for s in members:  # a failed lane is rerun alone for its exact failure record
             if out.status[s] != kernel.OK:
-                ctx.run_scalar(out, s, starts[s], kpad_node, kbed_node, reset=True)
+                ctx.run(out, [s], starts, 1, reset=True)
     return out
 
 
 class _KernelContext:
-    """Arguments of the kernels shared by all realisations of a batch."""
+    """The kernels' typed arguments shared by all realisations of a batch, built in one place."""
 
     def __init__(self, model: Model, tol: float, rec_every: int):
         self.model, self.tol, self.rec_every = model, tol, rec_every
         a0, a1 = model.coef[0], model.coef[1]
+        cfg, op, mesh = model.cfg, model.op, model.mesh
         if model.vehicle is not None:
             veh = model.vehicle
-            self.Hv = np.linalg.inv(veh.K + a1 * veh.C + a0 * veh.M)
-            self.Mv, self.Cv, self.gv, self.wdof = veh.M, veh.C, veh.gravity, veh.wheel_dofs.astype(np.int64)
+            Hv = np.linalg.inv(veh.K + a1 * veh.C + a0 * veh.M)
+            self.veh = kernel.VehicleOp(True, veh.M, veh.C, Hv, veh.gravity, veh.wheel_dofs.astype(np.int64))
         else:
-            self.Hv = self.Mv = self.Cv = np.zeros((0, 0))
-            self.gv, self.wdof = np.zeros(0), np.zeros(0, np.int64)
-
-    def _args(self, U, P0, d0, klin, eta_w, state, rec, obs_max, kpad, kbed, env_max, env_min,
-              summ, loss, out_int):
-        m, cfg = self.model, self.model.cfg
-        mesh = m.mesh
-        return (
-            m.n_steps, m.dt, m.coef, cfg["solver"]["gamma"],
-            U, m.props.rail_mass, m.props.slab_mass,
-            m.props.c_pad, m.props.c_bed, mesh.x_left, mesh.element_length, mesh.n_elements,
-            m.x0, m.speed, m.static_wheel_loads.astype(float), m.vehicle is not None,
-            self.Mv, self.Cv, self.Hv, self.gv, self.wdof,
-            m.CH, cfg["contact"]["model"] == "linear", P0, d0, klin, self.tol, cfg["contact"]["max_iterations"],
-            eta_w, *state, m.window,
-            self.rec_every, m.obs_idx, m.obs_coef, obs_max, *rec,
-            m.zone_nodes.astype(np.int64), m.props.rail_EI, m.props.slab_EI,
-            kpad, kbed, env_max, env_min,
-            mesh.zone[0], mesh.zone[1], cfg["solver"]["max_displacement"],
-            summ, loss, out_int,
-        )
+            z = np.zeros((0, 0))
+            self.veh = kernel.VehicleOp(False, z, z, z, np.zeros(0), np.zeros(0, np.int64))
+        self.Hv = self.veh.Hv
+        m1, m2, c1, c2 = (float(x) for x in op.stencil)
+        self.op = kernel.TrackOp(int(op.solve_kind), int(op.half_band), op.prof_fwd, op.prof_bwd, int(op.rhs_kind),
+                                 m1, m2, c1, c2, float(op.h), op.rnz, op.rcols, op.rM, op.rC,
+                                 float(mesh.x_left), int(mesh.n_elements), op.rail_dofs, op.rail_centre,
+                                 op.shape_coef, op.shape_scale, int(model.window),
+                                 op.env_n, op.env_idx, op.env_cu, op.env_cv, op.obs_idx, op.obs_coef)
+        self.steps = kernel.Stepping(int(model.n_steps), float(model.dt), model.coef, float(cfg["solver"]["gamma"]),
+                                     int(rec_every), float(cfg["solver"]["max_displacement"]))
+        self.wheels = kernel.Wheels(model.x0, float(model.speed), model.static_wheel_loads.astype(float),
+                                    float(mesh.zone[0]), float(mesh.zone[1]))
+        self.law = kernel.ContactLaw(float(model.CH), cfg["contact"]["model"] == "linear", float(tol),
+                                     int(cfg["contact"]["max_iterations"]))
 
     @staticmethod
     def _records(out: BatchResult, sel):
         return [np.ascontiguousarray(x[..., sel]) for x in (out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta)]
 
-    @staticmethod
-    def _store(out: BatchResult, sel, rec, env_max, env_min, summ, loss, obs_max, out_int):
-        for full, part in zip((out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta), rec):
-            full[..., sel] = part
-        out.env_max[..., sel], out.env_min[..., sel], out.summ[:, sel] = env_max, env_min, summ
-        out.loss_steps[:, sel] = loss
-        out.obs_max[..., sel] = obs_max
-        out.status[sel], out.fail_step[sel], out.fail_wheel[sel], out.n_iter_max[sel] = out_int
-
-    def run_scalar(self, out: BatchResult, s: int, st: _Start, kpad_node, kbed_node, reset: bool = False):
-        """One realisation through :func:`kernel.run_kernel`; ``reset`` clears what a lane run left."""
-        nw, n_obs = self.model.n_wheels, self.model.obs_x.size
+    def run(self, out: BatchResult, members: list[int], starts: dict, lanes: int, reset: bool = False):
+        """Up to ``lanes`` realisations through the kernel of that many lanes (a partial group is
+        padded with copies of its last member, whose results are discarded); ``reset`` clears
+        what an earlier lane run left of these realisations' records."""
+        if lanes == 1:
+            from .kernel_one import run_kernel
+        else:
+            from .kernel_lanes import run_kernel
         if reset:
             for x in (out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta):
-                x[1:, ..., s] = 0.0
-        rec = self._records(out, s)
-        env_max = np.full(out.env_max.shape[:2], -np.inf)
-        env_min = np.full(out.env_min.shape[:2], np.inf)
-        summ = np.zeros(kernel.N_SUMMARY)
-        summ[kernel.S_FMAX], summ[kernel.S_FMIN] = -np.inf, np.inf
-        loss = np.zeros(nw, np.int64)
-        out_int = np.zeros(4, np.int64)
-        obs_max = st.obs0.copy()
-        state = tuple(x.copy() for x in (st.u, st.v, st.a, st.z, st.zd, st.zdd, st.F))
-        kernel.run_kernel(*self._args(st.U, st.P0, st.d0, st.klin, st.eta_w, state, rec, obs_max,
-                                      np.ascontiguousarray(kpad_node[:, s]), np.ascontiguousarray(kbed_node[:, s]),
-                                      env_max, env_min, summ, loss, out_int))
-        self._store(out, s, rec, env_max, env_min, summ, loss, obs_max, out_int)
-
-    def run_lanes(self, out: BatchResult, members: list[int], starts: dict, kpad_node, kbed_node):
-        """Up to LANES realisations through :func:`kernel_lanes.run_kernel_lanes` (a partial group
-        is padded with copies of its last member, whose results are discarded)."""
-        from .kernel_lanes import LANES, run_kernel_lanes
-
+                x[1:, ..., members] = 0.0
         nw = self.model.n_wheels
-        lane_of = members + [members[-1]] * (LANES - len(members))
+        lane_of = members + [members[-1]] * (lanes - len(members))
         sts = [starts[s] for s in lane_of]
 
-        def stack(name, shape=None):
-            arrs = [getattr(st, name) for st in sts]
-            if shape is not None:
-                arrs = [x.reshape(shape) for x in arrs]
-            return aligned(np.stack(arrs, axis=-1))
+        def stack(name):
+            return aligned(np.stack([getattr(st, name) for st in sts], axis=-1))
 
-        n = self.model.mesh.n_dof
-        U = stack("U", (n + 7, 8))
-        state = tuple(stack(k) for k in ("u", "v", "a", "z", "zd", "zdd")) + (stack("F"),)
+        state = kernel.State(*(stack(k) for k in ("u", "v", "a", "z", "zd", "zdd", "F")))
+        rz = kernel.Realisation(stack("U"), stack("P0"), stack("d0"), stack("klin"), stack("eta_w"), stack("env_scale"))
         rec = [aligned(x) for x in self._records(out, lane_of)]
-        env_max = aligned(np.full(out.env_max.shape[:2] + (LANES,), -np.inf))
-        env_min = aligned(np.full(out.env_min.shape[:2] + (LANES,), np.inf))
-        summ = np.zeros((kernel.N_SUMMARY, LANES))
+        env_max = aligned(np.full(out.env_max.shape[:2] + (lanes,), -np.inf))
+        env_min = aligned(np.full(out.env_min.shape[:2] + (lanes,), np.inf))
+        summ = np.zeros((kernel.N_SUMMARY, lanes))
         summ[kernel.S_FMAX], summ[kernel.S_FMIN] = -np.inf, np.inf
-        loss = np.zeros((nw, LANES), np.int64)
-        out_int = np.zeros((4, LANES), np.int64)
-        obs_max = stack("obs0")
-        run_kernel_lanes(*self._args(U, stack("P0"), stack("d0"), stack("klin"), stack("eta_w"),
-                                     state, rec, obs_max, aligned(kpad_node[:, lane_of]),
-                                     aligned(kbed_node[:, lane_of]), env_max, env_min, summ, loss, out_int))
+        res = kernel.Outputs(*rec, stack("obs0"), env_max, env_min, summ, np.zeros((nw, lanes), np.int64),
+                             np.zeros((4, lanes), np.int64))
+        run_kernel(self.steps, self.op, self.wheels, self.veh, self.law, rz, state, res)
         k = len(members)
-        self._store(out, members, [x[..., :k] for x in rec], env_max[..., :k], env_min[..., :k], summ[:, :k],
-                    loss[:, :k], obs_max[..., :k], out_int[:, :k])
+        for full, part in zip((out.rec_obs, out.rec_F, out.rec_z, out.rec_zdd, out.rec_delta), rec):
+            full[..., members] = part[..., :k]
+        out.env_max[..., members], out.env_min[..., members] = env_max[..., :k], env_min[..., :k]
+        out.summ[:, members] = summ[:, :k]
+        out.loss_steps[:, members] = res.loss_steps[:, :k]
+        out.obs_max[..., members] = res.obs_max[..., :k]
+        out.status[members], out.fail_step[members], out.fail_wheel[members], out.n_iter_max[members] = res.out_int[:, :k]
 
 
 def aligned(x: np.ndarray, alignment: int = 64) -> np.ndarray:
@@ -557,7 +536,12 @@ def convected_start(model: Model, u: np.ndarray) -> tuple[np.ndarray, np.ndarray
     of the adjacent elements). The acceleration follows from the equations of motion at t = 0,
     ``M a = F − K u − C u̇ = −C u̇`` (K u = F in the static state), so Newmark starts consistent.
     Without this the sudden start excites a wheel–rail transient of about ±1.5 % of the wheel load.
+    Any other track than the uniform two-beam one: :func:`_convected_velocity` (per beam, joints
+    and Timoshenko beams included).
     """
+    if not model.op.uniform_two_beam:
+        v = _convected_velocity(model.op, u, model.speed)
+        return v, sla.cho_solve_banded((model.mass_factor, True), -band_matvec(model.C, v))
     h, speed = model.mesh.element_length, model.speed
     n = u.size
     w = u.reshape(-1, 4)
@@ -578,12 +562,34 @@ def convected_start(model: Model, u: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return v, a
 
 
-def _nodal(k: np.ndarray) -> np.ndarray:
-    """Per-element values (S, n_el) → per-node averages (n_nodes, S)."""
-    S, n_el = k.shape
-    out = np.zeros((n_el + 1, S))
-    out[:-1] += 0.5 * k.T
-    out[1:] += 0.5 * k.T
-    out[0] *= 2.0
-    out[-1] *= 2.0
-    return out
+def _convected_velocity(op: TrackOperator, u: np.ndarray, speed: float) -> np.ndarray:
+    """``u̇ = −v ∂u/∂x`` of a stack: per beam and DOF, the mean over the elements sharing the DOF
+    (two at an interior node, one at a mesh end or on either side of a joint) of ``−v w'`` for a
+    deflection DOF and ``−v r'`` for a rotation (Euler–Bernoulli ``r' = w''``; Timoshenko
+    ``φ' = −M/EI`` from the element's end moments)."""
+    from .operator import _element_dofs, _moment_rows, _phi
+
+    h = op.h
+    acc = np.zeros(op.n_dof)
+    cnt = np.zeros(op.n_dof)
+    for b, beam in enumerate(op.stack.beams):
+        ed = _element_dofs(op.model, b)
+        ue = u[ed]  # (n_el, 4)
+        start, end = _moment_rows(beam, h)
+        if beam.shear_stiffness is None:
+            dw = (ue[:, 1], ue[:, 3])
+        else:
+            p = _phi(beam, h)
+            c = 1.0 / (1.0 + p)
+            # dN/dx of the interdependent interpolation at ξ = 0 and ξ = 1
+            d0 = c * np.array([-p / h, 1.0 + 0.5 * p, p / h, -0.5 * p])
+            d1 = c * np.array([-p / h, -0.5 * p, p / h, 1.0 + 0.5 * p])
+            dw = (ue @ d0, ue @ d1)
+        dr = (-(ue @ start) / beam.EI, -(ue @ end) / beam.EI)
+        for side, (cw, cr) in enumerate(zip(dw, dr)):
+            iw, ir = ed[:, 2 * side], ed[:, 2 * side + 1]
+            np.add.at(acc, iw, -speed * cw)
+            np.add.at(acc, ir, -speed * cr)
+            np.add.at(cnt, iw, 1.0)
+            np.add.at(cnt, ir, 1.0)
+    return acc / np.maximum(cnt, 1.0)
