@@ -419,13 +419,16 @@ def band_to_sparse(band: np.ndarray) -> sp.csc_matrix:
 
 
 def reference_moving_load_stack(model, load: float, x_start: float, speed: float, dt: float,
-                                n_steps: int, obs_x: float) -> dict:
+                                n_steps: int, obs_x: float, velocity=None) -> dict:
     """Constant point load moving on the top beam of a ``trackstack.StackModel``: Newmark
     (β = ¼, γ = ½) with ``splu``, one solve per step, from the quasi-static state.
 
     The start: ``u0`` the static solution with the load at ``x_start``, ``u̇0`` the difference
     quotient of the static solutions at ``x_start`` and ``x_start + v dt`` (the static bowl
     convected with the load), ``ü0`` from ``M ü0 = f − C u̇0 − K u0``.
+
+    ``velocity`` (n_dof,), optional, replaces the difference quotient as ``u̇0`` (to compare
+    another integrator from the same initial state).
 
     Returns ``{"time", "load_x", "displacement" (n_steps + 1, n_beams)}`` at ``obs_x``.
     """
@@ -437,7 +440,7 @@ def reference_moving_load_stack(model, load: float, x_start: float, speed: float
     rows = np.array([point_load_vector(model, [(b, obs_x, 1.0, "right")]) for b in range(nb)])
     Klu, Mlu = spla.splu(K), spla.splu(M)
     u = Klu.solve(f_at(x_start))
-    v = (Klu.solve(f_at(x_start + speed * dt)) - u) / dt
+    v = (Klu.solve(f_at(x_start + speed * dt)) - u) / dt if velocity is None else np.asarray(velocity, float)
     a = Mlu.solve(f_at(x_start) - C @ v - K @ u)
     a0, a1 = 4.0 / dt**2, 2.0 / dt
     lu = spla.splu((K + a1 * C + a0 * M).tocsc())

@@ -185,18 +185,21 @@ def _unit_load(model: Model, x: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def static_solution(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta0: np.ndarray,
-                    tol: float, K: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Static equilibrium of one realisation with the wheels at their start positions.
+                    tol: float, K: np.ndarray | None = None, x0: np.ndarray | None = None,
+                    cb: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Static equilibrium of one realisation with the wheels at their start positions (or at
+    ``x0``; ``cb`` a Cholesky factor of K already at hand).
 
     Returns track displacements u (n_dof,), vehicle displacements z (10 per car,) (empty for
     moving loads) and wheel forces F (n_wheels,). The vehicle's weight and the Hertz springs are in
     equilibrium with the track: K u = Σ N_j F_j, K_v z = g − E F, F_j = C_H δ_j^{3/2}.
     """
-    cb = _factor(_stiffness(model, k_bed, k_pad) if K is None else K)
-    nw, n = model.n_wheels, model.mesh.n_dof
+    if cb is None:
+        cb = _factor(_stiffness(model, k_bed, k_pad) if K is None else K)
+    nw, n = model.n_wheels, model.op.n_dof
     cols = np.zeros((nw, n))
     Nmat = []
-    for j, x in enumerate(model.x0):
+    for j, x in enumerate(model.x0 if x0 is None else x0):
         dofs, N = _unit_load(model, x)
         rhs = np.zeros(n)
         rhs[dofs] = N
@@ -318,10 +321,13 @@ def _start(model: Model, k_bed: np.ndarray, k_pad: np.ndarray, eta_column, eta, 
     for o in range(n_obs):
         for qn in range(nq):
             obs0[qn, o] = model.obs_coef[o, qn] @ u[model.obs_idx[o, qn]]
-    v, a = convected_start(model, u)
     zd, zdd = np.zeros(nv), np.zeros(nv)
+    if model.op.uniform_two_beam:
+        v, a = convected_start(model, u)
+    else:
+        v, a, zd = _quasi_static_start(model, K, eta_w[0], tol)
     if nv:  # wheels start rolling on the irregular rail: ż_w = v η'(x_w)
-        zd[model.vehicle.wheel_dofs] = model.speed * slope0
+        zd[model.vehicle.wheel_dofs] += model.speed * slope0
     return _Start(u, v, a, z, zd, zdd, F, U, P0, d0, klin, eta_w, obs0, model.op.env_scale(k_bed, k_pad))
 
 
@@ -560,6 +566,23 @@ def convected_start(model: Model, u: np.ndarray) -> tuple[np.ndarray, np.ndarray
     v = v.ravel()
     a = sla.cho_solve_banded((model.mass_factor, True), -band_matvec(model.C, v))
     return v, a
+
+
+def _quasi_static_start(model: Model, K: np.ndarray, eta0: np.ndarray, tol: float):
+    """Initial velocities (track u̇ (n,), vehicle ż (nv,)) and track acceleration of the
+    quasi-static moving start on a track that is not uniform along x (discrete supports,
+    joints): the central difference of the static states with the wheels ``v dt / 2`` behind
+    and ahead of their start (the static bowl of a discretely supported rail changes shape as
+    the wheels pass the supports, so ``−v ∂u/∂x`` would start it with a kick), and
+    ``M ü = −C u̇`` (K u = F in the static state)."""
+    d = 0.5 * model.speed * model.dt
+    cb = _factor(K)
+    u_m, z_m, _ = static_solution(model, None, None, eta0, tol, x0=model.x0 - d, cb=cb)
+    u_p, z_p, _ = static_solution(model, None, None, eta0, tol, x0=model.x0 + d, cb=cb)
+    v = (u_p - u_m) / model.dt
+    zd = (z_p - z_m) / model.dt
+    a = sla.cho_solve_banded((model.mass_factor, True), -band_matvec(model.C, v))
+    return v, a, zd
 
 
 def _convected_velocity(op: TrackOperator, u: np.ndarray, speed: float) -> np.ndarray:
