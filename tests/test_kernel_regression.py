@@ -3,8 +3,8 @@ kernels they replaced (commit 5bb83c2), recorded by benchmarks/make_kernel_regre
 raw output of ``run_batch`` (records, envelopes, summaries, failure and iteration counts) for a
 vehicle with irregularity and random bed and pad, two moving loads with the measured zone at
 the mesh ends, and a two-car train with linearised contact, each through one lane group and
-one scalar run. Tolerance 1e-9 of each output's largest magnitude (measured: the state is
-bit-identical, the envelopes of the layer forces and moments differ by round-off, < 1e-14)."""
+one scalar run. Tolerance 1e-9 of each output's largest magnitude per quantity (measured: every
+output bit-identical; the general operator's envelopes, not used for this track, agreed to 5e-15)."""
 
 import importlib.util
 from pathlib import Path

@@ -69,7 +69,7 @@ SOLVE_VARIANTS = (
 Stepping = namedtuple("Stepping", "n_steps dt coef gamma rec_every max_disp")
 TrackOp = namedtuple("TrackOp", "solve_kind hb prof_fwd prof_bwd rhs_kind m1 m2 c1 c2 h rnz rcols rM rC "
                                 "x_left n_el rail_dofs rail_centre shape_coef shape_scale window "
-                                "env_n env_idx env_cu env_cv obs_idx obs_coef")
+                                "env_nq env_pu env_iu env_cu env_pv env_iv env_cv obs_idx obs_coef zone_nodes EIr EIs")
 Wheels = namedtuple("Wheels", "x0 speed loads zone_lo zone_hi")
 VehicleOp = namedtuple("VehicleOp", "on Mv Cv Hv gv wdof")
 ContactLaw = namedtuple("ContactLaw", "CH linear tol max_iter")
@@ -166,3 +166,14 @@ def contact_force(delta, CH, linear, P0, d0, klin):
 def rail_at(u, rd, N):
     """Rail deflection Σ_d N_d u[rd_d] on one element (rd its four rail DOFs)."""
     return N[0] * u[rd[0]] + N[1] * u[rd[1]] + N[2] * u[rd[2]] + N[3] * u[rd[3]]
+
+
+@njit(cache=True)
+def node_moment(u, b, node, last, h, EI):
+    """M = -EI w'' at a node of the uniform two-beam track (DOF b = its w): mean of the two
+    adjacent elements' end values, or the one element's value at a mesh end."""
+    if node == 0:
+        return -EI * (-6.0 * u[b] - 4.0 * h * u[b + 1] + 6.0 * u[b + 4] - 2.0 * h * u[b + 5]) / (h * h)
+    if node == last:
+        return -EI * (6.0 * u[b - 4] + 2.0 * h * u[b - 3] - 6.0 * u[b] + 4.0 * h * u[b + 1]) / (h * h)
+    return -EI * (6.0 * (u[b - 4] - 2.0 * u[b] + u[b + 4]) + 2.0 * h * (u[b - 3] - u[b + 5])) / (2.0 * h * h)

@@ -12,7 +12,8 @@ import numpy as np
 from numba import njit
 
 from .kernel import DIVERGED, NO_CONVERGENCE, OK, S_ACC_COUNT, S_ACC_MAX, S_ACC_SQ, S_FCOUNT, S_FMAX, S_FMIN, \
-    S_FSQ, S_FSUM, S_LOSS, S_RES, column_slot, contact_force, fma, rail_at, solve_small, wheel_elements
+    S_FSQ, S_FSUM, S_LOSS, S_RES, E_BED_F, E_PAD_F, column_slot, contact_force, fma, node_moment, rail_at, \
+    solve_small, wheel_elements
 
 numba.config.SLP_VECTORIZE = 1  # the lanes below are written for LLVM's SLP vectoriser
 
@@ -515,40 +516,33 @@ def band_solve_general(U, hb, fwd, bwd, b, x):
     terms, column i of the backward sweep with ``bwd[i]`` (the factor's profile)."""
     n = b.shape[0]
     for i in range(n):
-        br = b[i]
-        t0 = br[0]
-        t1 = br[1]
-        t2 = br[2]
-        t3 = br[3]
+        t0 = b[i, 0]
+        t1 = b[i, 1]
+        t2 = b[i, 2]
+        t3 = b[i, 3]
         for k in range(fwd[i], 0, -1):
-            f = U[i + hb - k]
-            xk = x[i - k]
-            t0 = fma(f[k, 0], xk[0], t0)
-            t1 = fma(f[k, 1], xk[1], t1)
-            t2 = fma(f[k, 2], xk[2], t2)
-            t3 = fma(f[k, 3], xk[3], t3)
-        xr = x[i]
-        xr[0] = t0
-        xr[1] = t1
-        xr[2] = t2
-        xr[3] = t3
+            t0 = fma(U[i + hb - k, k, 0], x[i - k, 0], t0)
+            t1 = fma(U[i + hb - k, k, 1], x[i - k, 1], t1)
+            t2 = fma(U[i + hb - k, k, 2], x[i - k, 2], t2)
+            t3 = fma(U[i + hb - k, k, 3], x[i - k, 3], t3)
+        x[i, 0] = t0
+        x[i, 1] = t1
+        x[i, 2] = t2
+        x[i, 3] = t3
     for i in range(n - 1, -1, -1):
-        f = U[i + hb]
-        xr = x[i]
-        t0 = xr[0] * f[0, 0]
-        t1 = xr[1] * f[0, 1]
-        t2 = xr[2] * f[0, 2]
-        t3 = xr[3] * f[0, 3]
+        t0 = x[i, 0] * U[i + hb, 0, 0]
+        t1 = x[i, 1] * U[i + hb, 0, 1]
+        t2 = x[i, 2] * U[i + hb, 0, 2]
+        t3 = x[i, 3] * U[i + hb, 0, 3]
         for k in range(bwd[i], 0, -1):
-            xk = x[i + k]
-            t0 = fma(f[k, 0], xk[0], t0)
-            t1 = fma(f[k, 1], xk[1], t1)
-            t2 = fma(f[k, 2], xk[2], t2)
-            t3 = fma(f[k, 3], xk[3], t3)
-        xr[0] = t0
-        xr[1] = t1
-        xr[2] = t2
-        xr[3] = t3
+            t0 = fma(U[i + hb, k, 0], x[i + k, 0], t0)
+            t1 = fma(U[i + hb, k, 1], x[i + k, 1], t1)
+            t2 = fma(U[i + hb, k, 2], x[i + k, 2], t2)
+            t3 = fma(U[i + hb, k, 3], x[i + k, 3], t3)
+        x[i, 0] = t0
+        x[i, 1] = t1
+        x[i, 2] = t2
+        x[i, 3] = t3
 
 
 @njit(cache=True, boundscheck=False)
@@ -940,17 +934,14 @@ def band_rhs(u, v, a, c, rnz, rcols, rM, rC, pp, qq, r):
             j = rcols[i, k]
             mk = rM[i, k]
             ck = rC[i, k]
-            pr = pp[j]
-            qr = qq[j]
-            acc0 = fma(mk, pr[0], fma(ck, qr[0], acc0))
-            acc1 = fma(mk, pr[1], fma(ck, qr[1], acc1))
-            acc2 = fma(mk, pr[2], fma(ck, qr[2], acc2))
-            acc3 = fma(mk, pr[3], fma(ck, qr[3], acc3))
-        rr = r[i]
-        rr[0] = acc0
-        rr[1] = acc1
-        rr[2] = acc2
-        rr[3] = acc3
+            acc0 = fma(mk, pp[j, 0], fma(ck, qq[j, 0], acc0))
+            acc1 = fma(mk, pp[j, 1], fma(ck, qq[j, 1], acc1))
+            acc2 = fma(mk, pp[j, 2], fma(ck, qq[j, 2], acc2))
+            acc3 = fma(mk, pp[j, 3], fma(ck, qq[j, 3], acc3))
+        r[i, 0] = acc0
+        r[i, 1] = acc1
+        r[i, 2] = acc2
+        r[i, 3] = acc3
 
 
 @njit(cache=True, boundscheck=False)
@@ -963,58 +954,235 @@ def track_rhs(op, u, v, a, c, pp, qq, r):
 
 
 @njit(cache=True, boundscheck=False)
-def envelopes(u, v, env_n, env_idx, env_cu, env_cv, env_scale, env_max, env_min):
-    """Extremes of the zone quantities ``s (Σ cu u[idx]) + Σ cv v[idx]`` (s the realisation's
-    layer stiffness at the node for a force, 1 otherwise), all lanes."""
-    nq = env_n.shape[0]
-    nz = env_n.shape[1]
-    for kz in range(nz):
-        for q in range(nq):
+def envelopes(u, v, nq, pu, iu, cu, pv, iv, cv, env_scale, env_max, env_min):
+    """Extremes of the zone quantities, all lanes: row ``q nz + kz`` (quantity q, zone node kz) is
+    ``s Σ cu u[iu] + Σ cv v[iv]`` over its entries ``pu[row] … pu[row + 1]`` (and ``pv``) of the
+    flat lists (s the realisation's layer stiffness at the node for a force, 1 otherwise)."""
+    # direct 2-D indexing, no row views (a view in a loop of variable length costs reference
+    # counting per iteration), and no division of the row index (an integer division per row
+    # cost as much as the rest), loops of predictable length
+    nz = (pu.shape[0] - 1) // nq
+    row = 0
+    for q in range(nq):  # quantity by quantity: the number of terms is the same from node to node
+        for kz in range(nz):
             su0 = 0.0
             su1 = 0.0
             su2 = 0.0
             su3 = 0.0
+            for k in range(pu[row], pu[row + 1]):
+                c = cu[k]
+                ii = iu[k]
+                su0 = fma(c, u[ii, 0], su0)
+                su1 = fma(c, u[ii, 1], su1)
+                su2 = fma(c, u[ii, 2], su2)
+                su3 = fma(c, u[ii, 3], su3)
             sv0 = 0.0
             sv1 = 0.0
             sv2 = 0.0
             sv3 = 0.0
-            for k in range(env_n[q, kz]):
-                ii = env_idx[q, kz, k]
-                cu = env_cu[q, kz, k]
-                cv = env_cv[q, kz, k]
-                ur = u[ii]
-                vr = v[ii]
-                su0 = fma(cu, ur[0], su0)
-                su1 = fma(cu, ur[1], su1)
-                su2 = fma(cu, ur[2], su2)
-                su3 = fma(cu, ur[3], su3)
-                sv0 = fma(cv, vr[0], sv0)
-                sv1 = fma(cv, vr[1], sv1)
-                sv2 = fma(cv, vr[2], sv2)
-                sv3 = fma(cv, vr[3], sv3)
-            sc = env_scale[q, kz]
-            val0 = fma(sc[0], su0, sv0)
-            val1 = fma(sc[1], su1, sv1)
-            val2 = fma(sc[2], su2, sv2)
-            val3 = fma(sc[3], su3, sv3)
-            em = env_max[q, kz]
-            en = env_min[q, kz]
-            mx0 = val0 if val0 > em[0] else em[0]
-            mx1 = val1 if val1 > em[1] else em[1]
-            mx2 = val2 if val2 > em[2] else em[2]
-            mx3 = val3 if val3 > em[3] else em[3]
-            mn0 = val0 if val0 < en[0] else en[0]
-            mn1 = val1 if val1 < en[1] else en[1]
-            mn2 = val2 if val2 < en[2] else en[2]
-            mn3 = val3 if val3 < en[3] else en[3]
-            em[0] = mx0
-            em[1] = mx1
-            em[2] = mx2
-            em[3] = mx3
-            en[0] = mn0
-            en[1] = mn1
-            en[2] = mn2
-            en[3] = mn3
+            for k in range(pv[row], pv[row + 1]):
+                c = cv[k]
+                ii = iv[k]
+                sv0 = fma(c, v[ii, 0], sv0)
+                sv1 = fma(c, v[ii, 1], sv1)
+                sv2 = fma(c, v[ii, 2], sv2)
+                sv3 = fma(c, v[ii, 3], sv3)
+            val0 = fma(env_scale[q, kz, 0], su0, sv0)
+            val1 = fma(env_scale[q, kz, 1], su1, sv1)
+            val2 = fma(env_scale[q, kz, 2], su2, sv2)
+            val3 = fma(env_scale[q, kz, 3], su3, sv3)
+            mx0 = env_max[q, kz, 0]
+            mx1 = env_max[q, kz, 1]
+            mx2 = env_max[q, kz, 2]
+            mx3 = env_max[q, kz, 3]
+            mn0 = env_min[q, kz, 0]
+            mn1 = env_min[q, kz, 1]
+            mn2 = env_min[q, kz, 2]
+            mn3 = env_min[q, kz, 3]
+            env_max[q, kz, 0] = val0 if val0 > mx0 else mx0
+            env_max[q, kz, 1] = val1 if val1 > mx1 else mx1
+            env_max[q, kz, 2] = val2 if val2 > mx2 else mx2
+            env_max[q, kz, 3] = val3 if val3 > mx3 else mx3
+            env_min[q, kz, 0] = val0 if val0 < mn0 else mn0
+            env_min[q, kz, 1] = val1 if val1 < mn1 else mn1
+            env_min[q, kz, 2] = val2 if val2 < mn2 else mn2
+            env_min[q, kz, 3] = val3 if val3 < mn3 else mn3
+            row += 1
+
+
+@njit(cache=True, boundscheck=False)
+def envelopes_two_beam(u, v, zone_nodes, kz_lo, kz_hi, h, EIr, EIs, c1, c2, kpad_node, kbed_node, env_max, env_min):
+    """The six zone quantities of the uniform two-beam track in closed form (the same values as the
+    operator's linear combinations, :func:`envelopes`, written out with the loads shared between
+    quantities: 2.7 µs instead of 8 µs per step for the paper's zone, all lanes) at the interior
+    zone nodes kz_lo … kz_hi − 1 (moments: :func:`slabtrack.solve.kernel.node_moment`)."""
+    for kz in range(kz_lo, kz_hi):
+        node = zone_nodes[kz]
+        b = 4 * node
+        u0 = u[b]
+        u2 = u[b + 2]
+        v0 = v[b]
+        v2 = v[b + 2]
+        kp = kpad_node[kz]
+        kb = kbed_node[kz]
+        um4 = u[b - 4]
+        um3 = u[b - 3]
+        up4 = u[b + 4]
+        up5 = u[b + 5]
+        sm2 = u[b - 2]
+        sm1 = u[b - 1]
+        sp6 = u[b + 6]
+        sp7 = u[b + 7]
+        wr0 = u0[0]
+        wr1 = u0[1]
+        wr2 = u0[2]
+        wr3 = u0[3]
+        ws0 = u2[0]
+        ws1 = u2[1]
+        ws2 = u2[2]
+        ws3 = u2[3]
+        mr0 = -EIr * (6.0 * (um4[0] - 2.0 * u0[0] + up4[0]) + 2.0 * h * (um3[0] - up5[0])) / (2.0 * h * h)
+        mr1 = -EIr * (6.0 * (um4[1] - 2.0 * u0[1] + up4[1]) + 2.0 * h * (um3[1] - up5[1])) / (2.0 * h * h)
+        mr2 = -EIr * (6.0 * (um4[2] - 2.0 * u0[2] + up4[2]) + 2.0 * h * (um3[2] - up5[2])) / (2.0 * h * h)
+        mr3 = -EIr * (6.0 * (um4[3] - 2.0 * u0[3] + up4[3]) + 2.0 * h * (um3[3] - up5[3])) / (2.0 * h * h)
+        ms0 = -EIs * (6.0 * (sm2[0] - 2.0 * u2[0] + sp6[0]) + 2.0 * h * (sm1[0] - sp7[0])) / (2.0 * h * h)
+        ms1 = -EIs * (6.0 * (sm2[1] - 2.0 * u2[1] + sp6[1]) + 2.0 * h * (sm1[1] - sp7[1])) / (2.0 * h * h)
+        ms2 = -EIs * (6.0 * (sm2[2] - 2.0 * u2[2] + sp6[2]) + 2.0 * h * (sm1[2] - sp7[2])) / (2.0 * h * h)
+        ms3 = -EIs * (6.0 * (sm2[3] - 2.0 * u2[3] + sp6[3]) + 2.0 * h * (sm1[3] - sp7[3])) / (2.0 * h * h)
+        pf0 = kp[0] * (wr0 - ws0) + c1 * (v0[0] - v2[0])
+        pf1 = kp[1] * (wr1 - ws1) + c1 * (v0[1] - v2[1])
+        pf2 = kp[2] * (wr2 - ws2) + c1 * (v0[2] - v2[2])
+        pf3 = kp[3] * (wr3 - ws3) + c1 * (v0[3] - v2[3])
+        bf0 = kb[0] * ws0 + c2 * v2[0]
+        bf1 = kb[1] * ws1 + c2 * v2[1]
+        bf2 = kb[2] * ws2 + c2 * v2[2]
+        bf3 = kb[3] * ws3 + c2 * v2[3]
+        e0 = env_max[0, kz]
+        e1 = env_min[0, kz]
+        e2 = env_max[1, kz]
+        e3 = env_min[1, kz]
+        e4 = env_max[2, kz]
+        e5 = env_min[2, kz]
+        e6 = env_max[3, kz]
+        e7 = env_min[3, kz]
+        e8 = env_max[4, kz]
+        e9 = env_min[4, kz]
+        e10 = env_max[5, kz]
+        e11 = env_min[5, kz]
+        x0_0 = wr0 if wr0 > e0[0] else e0[0]
+        x0_1 = wr1 if wr1 > e0[1] else e0[1]
+        x0_2 = wr2 if wr2 > e0[2] else e0[2]
+        x0_3 = wr3 if wr3 > e0[3] else e0[3]
+        x1_0 = wr0 if wr0 < e1[0] else e1[0]
+        x1_1 = wr1 if wr1 < e1[1] else e1[1]
+        x1_2 = wr2 if wr2 < e1[2] else e1[2]
+        x1_3 = wr3 if wr3 < e1[3] else e1[3]
+        x2_0 = ws0 if ws0 > e2[0] else e2[0]
+        x2_1 = ws1 if ws1 > e2[1] else e2[1]
+        x2_2 = ws2 if ws2 > e2[2] else e2[2]
+        x2_3 = ws3 if ws3 > e2[3] else e2[3]
+        x3_0 = ws0 if ws0 < e3[0] else e3[0]
+        x3_1 = ws1 if ws1 < e3[1] else e3[1]
+        x3_2 = ws2 if ws2 < e3[2] else e3[2]
+        x3_3 = ws3 if ws3 < e3[3] else e3[3]
+        x4_0 = mr0 if mr0 > e4[0] else e4[0]
+        x4_1 = mr1 if mr1 > e4[1] else e4[1]
+        x4_2 = mr2 if mr2 > e4[2] else e4[2]
+        x4_3 = mr3 if mr3 > e4[3] else e4[3]
+        x5_0 = mr0 if mr0 < e5[0] else e5[0]
+        x5_1 = mr1 if mr1 < e5[1] else e5[1]
+        x5_2 = mr2 if mr2 < e5[2] else e5[2]
+        x5_3 = mr3 if mr3 < e5[3] else e5[3]
+        x6_0 = ms0 if ms0 > e6[0] else e6[0]
+        x6_1 = ms1 if ms1 > e6[1] else e6[1]
+        x6_2 = ms2 if ms2 > e6[2] else e6[2]
+        x6_3 = ms3 if ms3 > e6[3] else e6[3]
+        x7_0 = ms0 if ms0 < e7[0] else e7[0]
+        x7_1 = ms1 if ms1 < e7[1] else e7[1]
+        x7_2 = ms2 if ms2 < e7[2] else e7[2]
+        x7_3 = ms3 if ms3 < e7[3] else e7[3]
+        x8_0 = pf0 if pf0 > e8[0] else e8[0]
+        x8_1 = pf1 if pf1 > e8[1] else e8[1]
+        x8_2 = pf2 if pf2 > e8[2] else e8[2]
+        x8_3 = pf3 if pf3 > e8[3] else e8[3]
+        x9_0 = pf0 if pf0 < e9[0] else e9[0]
+        x9_1 = pf1 if pf1 < e9[1] else e9[1]
+        x9_2 = pf2 if pf2 < e9[2] else e9[2]
+        x9_3 = pf3 if pf3 < e9[3] else e9[3]
+        x10_0 = bf0 if bf0 > e10[0] else e10[0]
+        x10_1 = bf1 if bf1 > e10[1] else e10[1]
+        x10_2 = bf2 if bf2 > e10[2] else e10[2]
+        x10_3 = bf3 if bf3 > e10[3] else e10[3]
+        x11_0 = bf0 if bf0 < e11[0] else e11[0]
+        x11_1 = bf1 if bf1 < e11[1] else e11[1]
+        x11_2 = bf2 if bf2 < e11[2] else e11[2]
+        x11_3 = bf3 if bf3 < e11[3] else e11[3]
+        e0[0] = x0_0
+        e0[1] = x0_1
+        e0[2] = x0_2
+        e0[3] = x0_3
+        e1[0] = x1_0
+        e1[1] = x1_1
+        e1[2] = x1_2
+        e1[3] = x1_3
+        e2[0] = x2_0
+        e2[1] = x2_1
+        e2[2] = x2_2
+        e2[3] = x2_3
+        e3[0] = x3_0
+        e3[1] = x3_1
+        e3[2] = x3_2
+        e3[3] = x3_3
+        e4[0] = x4_0
+        e4[1] = x4_1
+        e4[2] = x4_2
+        e4[3] = x4_3
+        e5[0] = x5_0
+        e5[1] = x5_1
+        e5[2] = x5_2
+        e5[3] = x5_3
+        e6[0] = x6_0
+        e6[1] = x6_1
+        e6[2] = x6_2
+        e6[3] = x6_3
+        e7[0] = x7_0
+        e7[1] = x7_1
+        e7[2] = x7_2
+        e7[3] = x7_3
+        e8[0] = x8_0
+        e8[1] = x8_1
+        e8[2] = x8_2
+        e8[3] = x8_3
+        e9[0] = x9_0
+        e9[1] = x9_1
+        e9[2] = x9_2
+        e9[3] = x9_3
+        e10[0] = x10_0
+        e10[1] = x10_1
+        e10[2] = x10_2
+        e10[3] = x10_3
+        e11[0] = x11_0
+        e11[1] = x11_1
+        e11[2] = x11_2
+        e11[3] = x11_3
+
+
+@njit(cache=True, boundscheck=False)
+def _envelope_end(u, v, node, last, h, EIr, EIs, c1, c2, kp, kb, emax, emin):
+    """The closed-form envelopes at a mesh-end zone node of one lane (one-sided moments)."""
+    b = 4 * node
+    wr_ = u[b]
+    ws_ = u[b + 2]
+    mr = node_moment(u, b, node, last, h, EIr)
+    ms = node_moment(u, b + 2, node, last, h, EIs)
+    padf = kp * (wr_ - ws_) + c1 * (v[b] - v[b + 2])
+    bedf = kb * ws_ + c2 * v[b + 2]
+    vals = (wr_, ws_, mr, ms, padf, bedf)
+    for q in range(6):
+        if vals[q] > emax[q]:
+            emax[q] = vals[q]
+        if vals[q] < emin[q]:
+            emin[q] = vals[q]
 
 
 @njit(cache=True, boundscheck=False)
@@ -1067,6 +1235,12 @@ def run_kernel(st, op, wh, veh, law, rz, state, out):
     a0, a2, a3 = coef[0], coef[2], coef[3]
     a1, a4, a5 = coef[1], coef[4], coef[5]
     g1_ = 1.0 - gamma
+    zone_nodes = op.zone_nodes
+    nz = zone_nodes.shape[0]
+    nn_last = n // 4 - 1
+    kz_lo = 1 if nz > 0 and zone_nodes[0] == 0 else 0
+    kz_hi = nz - 1 if nz > 0 and zone_nodes[nz - 1] == nn_last else nz
+    kz_hi = max(kz_hi, kz_lo)
     alive = np.ones(4, dtype=np.bool_)
     for l in range(4):
         alive[l] = out_int[0, l] == OK
@@ -1460,7 +1634,19 @@ def run_kernel(st, op, wh, veh, law, rz, state, out):
                 zdd[:, l] = 0.0
                 F[:, l] = 0.0
         # envelopes over the measured zone
-        envelopes(u, v, op.env_n, op.env_idx, op.env_cu, op.env_cv, rz.env_scale, env_max, env_min)
+        if op.rhs_kind == 0:  # the uniform two-beam track: closed form, mesh-end nodes per lane
+            kpad_node = rz.env_scale[E_PAD_F]
+            kbed_node = rz.env_scale[E_BED_F]
+            envelopes_two_beam(u, v, zone_nodes, kz_lo, kz_hi, op.h, op.EIr, op.EIs, op.c1, op.c2, kpad_node, kbed_node,
+                               env_max, env_min)
+            for kz in range(nz):
+                if kz < kz_lo or kz >= kz_hi:
+                    for l in range(4):
+                        _envelope_end(u[:, l], v[:, l], zone_nodes[kz], nn_last, op.h, op.EIr, op.EIs, op.c1, op.c2,
+                                      kpad_node[kz, l], kbed_node[kz, l], env_max[:, kz, l], env_min[:, kz, l])
+        else:
+            envelopes(u, v, op.env_nq, op.env_pu, op.env_iu, op.env_cu, op.env_pv, op.env_iv, op.env_cv, rz.env_scale,
+                      env_max, env_min)
         for l in range(4):
             for o in range(obs_idx.shape[0]):
                 for qn in range(obs_idx.shape[1]):

@@ -12,7 +12,8 @@ import numpy as np
 from numba import njit
 
 from .kernel import DIVERGED, NO_CONVERGENCE, OK, S_ACC_COUNT, S_ACC_MAX, S_ACC_SQ, S_FCOUNT, S_FMAX, S_FMIN, \
-    S_FSQ, S_FSUM, S_LOSS, S_RES, column_slot, contact_force, fma, rail_at, solve_small, wheel_elements
+    S_FSQ, S_FSUM, S_LOSS, S_RES, E_BED_F, E_PAD_F, column_slot, contact_force, fma, node_moment, rail_at, \
+    solve_small, wheel_elements
 
 numba.config.SLP_VECTORIZE = 1  # the lanes below are written for LLVM's SLP vectoriser
 
@@ -263,22 +264,15 @@ def band_solve_general(U, hb, fwd, bwd, b, x):
     terms, column i of the backward sweep with ``bwd[i]`` (the factor's profile)."""
     n = b.shape[0]
     for i in range(n):
-        br = b[i]
-        t0 = br[0]
+        t0 = b[i, 0]
         for k in range(fwd[i], 0, -1):
-            f = U[i + hb - k]
-            xk = x[i - k]
-            t0 = fma(f[k, 0], xk[0], t0)
-        xr = x[i]
-        xr[0] = t0
+            t0 = fma(U[i + hb - k, k, 0], x[i - k, 0], t0)
+        x[i, 0] = t0
     for i in range(n - 1, -1, -1):
-        f = U[i + hb]
-        xr = x[i]
-        t0 = xr[0] * f[0, 0]
+        t0 = x[i, 0] * U[i + hb, 0, 0]
         for k in range(bwd[i], 0, -1):
-            xk = x[i + k]
-            t0 = fma(f[k, 0], xk[0], t0)
-        xr[0] = t0
+            t0 = fma(U[i + hb, k, 0], x[i + k, 0], t0)
+        x[i, 0] = t0
 
 
 @njit(cache=True, boundscheck=False)
@@ -451,11 +445,8 @@ def band_rhs(u, v, a, c, rnz, rcols, rM, rC, pp, qq, r):
             j = rcols[i, k]
             mk = rM[i, k]
             ck = rC[i, k]
-            pr = pp[j]
-            qr = qq[j]
-            acc0 = fma(mk, pr[0], fma(ck, qr[0], acc0))
-        rr = r[i]
-        rr[0] = acc0
+            acc0 = fma(mk, pp[j, 0], fma(ck, qq[j, 0], acc0))
+        r[i, 0] = acc0
 
 
 @njit(cache=True, boundscheck=False)
@@ -468,31 +459,118 @@ def track_rhs(op, u, v, a, c, pp, qq, r):
 
 
 @njit(cache=True, boundscheck=False)
-def envelopes(u, v, env_n, env_idx, env_cu, env_cv, env_scale, env_max, env_min):
-    """Extremes of the zone quantities ``s (Σ cu u[idx]) + Σ cv v[idx]`` (s the realisation's
-    layer stiffness at the node for a force, 1 otherwise), all lanes."""
-    nq = env_n.shape[0]
-    nz = env_n.shape[1]
-    for kz in range(nz):
-        for q in range(nq):
+def envelopes(u, v, nq, pu, iu, cu, pv, iv, cv, env_scale, env_max, env_min):
+    """Extremes of the zone quantities, all lanes: row ``q nz + kz`` (quantity q, zone node kz) is
+    ``s Σ cu u[iu] + Σ cv v[iv]`` over its entries ``pu[row] … pu[row + 1]`` (and ``pv``) of the
+    flat lists (s the realisation's layer stiffness at the node for a force, 1 otherwise)."""
+    # direct 2-D indexing, no row views (a view in a loop of variable length costs reference
+    # counting per iteration), and no division of the row index (an integer division per row
+    # cost as much as the rest), loops of predictable length
+    nz = (pu.shape[0] - 1) // nq
+    row = 0
+    for q in range(nq):  # quantity by quantity: the number of terms is the same from node to node
+        for kz in range(nz):
             su0 = 0.0
+            for k in range(pu[row], pu[row + 1]):
+                c = cu[k]
+                ii = iu[k]
+                su0 = fma(c, u[ii, 0], su0)
             sv0 = 0.0
-            for k in range(env_n[q, kz]):
-                ii = env_idx[q, kz, k]
-                cu = env_cu[q, kz, k]
-                cv = env_cv[q, kz, k]
-                ur = u[ii]
-                vr = v[ii]
-                su0 = fma(cu, ur[0], su0)
-                sv0 = fma(cv, vr[0], sv0)
-            sc = env_scale[q, kz]
-            val0 = fma(sc[0], su0, sv0)
-            em = env_max[q, kz]
-            en = env_min[q, kz]
-            mx0 = val0 if val0 > em[0] else em[0]
-            mn0 = val0 if val0 < en[0] else en[0]
-            em[0] = mx0
-            en[0] = mn0
+            for k in range(pv[row], pv[row + 1]):
+                c = cv[k]
+                ii = iv[k]
+                sv0 = fma(c, v[ii, 0], sv0)
+            val0 = fma(env_scale[q, kz, 0], su0, sv0)
+            mx0 = env_max[q, kz, 0]
+            mn0 = env_min[q, kz, 0]
+            env_max[q, kz, 0] = val0 if val0 > mx0 else mx0
+            env_min[q, kz, 0] = val0 if val0 < mn0 else mn0
+            row += 1
+
+
+@njit(cache=True, boundscheck=False)
+def envelopes_two_beam(u, v, zone_nodes, kz_lo, kz_hi, h, EIr, EIs, c1, c2, kpad_node, kbed_node, env_max, env_min):
+    """The six zone quantities of the uniform two-beam track in closed form (the same values as the
+    operator's linear combinations, :func:`envelopes`, written out with the loads shared between
+    quantities: 2.7 µs instead of 8 µs per step for the paper's zone, all lanes) at the interior
+    zone nodes kz_lo … kz_hi − 1 (moments: :func:`slabtrack.solve.kernel.node_moment`)."""
+    for kz in range(kz_lo, kz_hi):
+        node = zone_nodes[kz]
+        b = 4 * node
+        u0 = u[b]
+        u2 = u[b + 2]
+        v0 = v[b]
+        v2 = v[b + 2]
+        kp = kpad_node[kz]
+        kb = kbed_node[kz]
+        um4 = u[b - 4]
+        um3 = u[b - 3]
+        up4 = u[b + 4]
+        up5 = u[b + 5]
+        sm2 = u[b - 2]
+        sm1 = u[b - 1]
+        sp6 = u[b + 6]
+        sp7 = u[b + 7]
+        wr0 = u0[0]
+        ws0 = u2[0]
+        mr0 = -EIr * (6.0 * (um4[0] - 2.0 * u0[0] + up4[0]) + 2.0 * h * (um3[0] - up5[0])) / (2.0 * h * h)
+        ms0 = -EIs * (6.0 * (sm2[0] - 2.0 * u2[0] + sp6[0]) + 2.0 * h * (sm1[0] - sp7[0])) / (2.0 * h * h)
+        pf0 = kp[0] * (wr0 - ws0) + c1 * (v0[0] - v2[0])
+        bf0 = kb[0] * ws0 + c2 * v2[0]
+        e0 = env_max[0, kz]
+        e1 = env_min[0, kz]
+        e2 = env_max[1, kz]
+        e3 = env_min[1, kz]
+        e4 = env_max[2, kz]
+        e5 = env_min[2, kz]
+        e6 = env_max[3, kz]
+        e7 = env_min[3, kz]
+        e8 = env_max[4, kz]
+        e9 = env_min[4, kz]
+        e10 = env_max[5, kz]
+        e11 = env_min[5, kz]
+        x0_0 = wr0 if wr0 > e0[0] else e0[0]
+        x1_0 = wr0 if wr0 < e1[0] else e1[0]
+        x2_0 = ws0 if ws0 > e2[0] else e2[0]
+        x3_0 = ws0 if ws0 < e3[0] else e3[0]
+        x4_0 = mr0 if mr0 > e4[0] else e4[0]
+        x5_0 = mr0 if mr0 < e5[0] else e5[0]
+        x6_0 = ms0 if ms0 > e6[0] else e6[0]
+        x7_0 = ms0 if ms0 < e7[0] else e7[0]
+        x8_0 = pf0 if pf0 > e8[0] else e8[0]
+        x9_0 = pf0 if pf0 < e9[0] else e9[0]
+        x10_0 = bf0 if bf0 > e10[0] else e10[0]
+        x11_0 = bf0 if bf0 < e11[0] else e11[0]
+        e0[0] = x0_0
+        e1[0] = x1_0
+        e2[0] = x2_0
+        e3[0] = x3_0
+        e4[0] = x4_0
+        e5[0] = x5_0
+        e6[0] = x6_0
+        e7[0] = x7_0
+        e8[0] = x8_0
+        e9[0] = x9_0
+        e10[0] = x10_0
+        e11[0] = x11_0
+
+
+@njit(cache=True, boundscheck=False)
+def _envelope_end(u, v, node, last, h, EIr, EIs, c1, c2, kp, kb, emax, emin):
+    """The closed-form envelopes at a mesh-end zone node of one lane (one-sided moments)."""
+    b = 4 * node
+    wr_ = u[b]
+    ws_ = u[b + 2]
+    mr = node_moment(u, b, node, last, h, EIr)
+    ms = node_moment(u, b + 2, node, last, h, EIs)
+    padf = kp * (wr_ - ws_) + c1 * (v[b] - v[b + 2])
+    bedf = kb * ws_ + c2 * v[b + 2]
+    vals = (wr_, ws_, mr, ms, padf, bedf)
+    for q in range(6):
+        if vals[q] > emax[q]:
+            emax[q] = vals[q]
+        if vals[q] < emin[q]:
+            emin[q] = vals[q]
 
 
 @njit(cache=True, boundscheck=False)
@@ -545,6 +623,12 @@ def run_kernel(st, op, wh, veh, law, rz, state, out):
     a0, a2, a3 = coef[0], coef[2], coef[3]
     a1, a4, a5 = coef[1], coef[4], coef[5]
     g1_ = 1.0 - gamma
+    zone_nodes = op.zone_nodes
+    nz = zone_nodes.shape[0]
+    nn_last = n // 4 - 1
+    kz_lo = 1 if nz > 0 and zone_nodes[0] == 0 else 0
+    kz_hi = nz - 1 if nz > 0 and zone_nodes[nz - 1] == nn_last else nz
+    kz_hi = max(kz_hi, kz_lo)
     alive = np.ones(1, dtype=np.bool_)
     for l in range(1):
         alive[l] = out_int[0, l] == OK
@@ -794,7 +878,19 @@ def run_kernel(st, op, wh, veh, law, rz, state, out):
                 zdd[:, l] = 0.0
                 F[:, l] = 0.0
         # envelopes over the measured zone
-        envelopes(u, v, op.env_n, op.env_idx, op.env_cu, op.env_cv, rz.env_scale, env_max, env_min)
+        if op.rhs_kind == 0:  # the uniform two-beam track: closed form, mesh-end nodes per lane
+            kpad_node = rz.env_scale[E_PAD_F]
+            kbed_node = rz.env_scale[E_BED_F]
+            envelopes_two_beam(u, v, zone_nodes, kz_lo, kz_hi, op.h, op.EIr, op.EIs, op.c1, op.c2, kpad_node, kbed_node,
+                               env_max, env_min)
+            for kz in range(nz):
+                if kz < kz_lo or kz >= kz_hi:
+                    for l in range(1):
+                        _envelope_end(u[:, l], v[:, l], zone_nodes[kz], nn_last, op.h, op.EIr, op.EIs, op.c1, op.c2,
+                                      kpad_node[kz, l], kbed_node[kz, l], env_max[:, kz, l], env_min[:, kz, l])
+        else:
+            envelopes(u, v, op.env_nq, op.env_pu, op.env_iu, op.env_cu, op.env_pv, op.env_iv, op.env_cv, rz.env_scale,
+                      env_max, env_min)
         for l in range(1):
             for o in range(obs_idx.shape[0]):
                 for qn in range(obs_idx.shape[1]):

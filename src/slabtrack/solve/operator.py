@@ -133,6 +133,23 @@ class TrackOperator:
         """Values of the random pad stiffness: one per element (continuous), per support (discrete)."""
         return self.model.supports[0].size if self.pad.discrete else self.n_elements
 
+    def env_rows(self) -> tuple:
+        """The zone quantities as flat lists for the kernel: row ``q nz + kz``; u entries
+        ``pu[row] … pu[row + 1]`` of (iu, cu), v entries likewise (pv, iv, cv); exact zeros dropped."""
+        nq, nz = self.env_n.shape
+        pu, iu, cu, pv, iv, cv = [0], [], [], [0], [], []
+        for q in range(nq):
+            for kz in range(nz):
+                for k in range(self.env_n[q, kz]):
+                    i = int(self.env_idx[q, kz, k])
+                    if self.env_cu[q, kz, k] != 0.0:
+                        iu.append(i), cu.append(float(self.env_cu[q, kz, k]))
+                    if self.env_cv[q, kz, k] != 0.0:
+                        iv.append(i), cv.append(float(self.env_cv[q, kz, k]))
+                pu.append(len(iu)), pv.append(len(iv))
+        as_i = lambda x: np.asarray(x, dtype=np.int64)  # noqa: E731
+        return (as_i(pu), as_i(iu), np.asarray(cu, float), as_i(pv), as_i(iv), np.asarray(cv, float))
+
     @property
     def uniform_two_beam(self) -> bool:
         return self.rhs_kind == 0

@@ -432,7 +432,8 @@ class _KernelContext:
                                  m1, m2, c1, c2, float(op.h), op.rnz, op.rcols, op.rM, op.rC,
                                  float(mesh.x_left), int(mesh.n_elements), op.rail_dofs, op.rail_centre,
                                  op.shape_coef, op.shape_scale, int(model.window),
-                                 op.env_n, op.env_idx, op.env_cu, op.env_cv, op.obs_idx, op.obs_coef)
+                                 int(op.env_n.shape[0]), *op.env_rows(), op.obs_idx, op.obs_coef,
+                                 op.zone_nodes.astype(np.int64), float(op.stack.beams[0].EI), float(op.stack.beams[1].EI))
         self.steps = kernel.Stepping(int(model.n_steps), float(model.dt), model.coef, float(cfg["solver"]["gamma"]),
                                      int(rec_every), float(cfg["solver"]["max_displacement"]))
         self.wheels = kernel.Wheels(model.x0, float(model.speed), model.static_wheel_loads.astype(float),
