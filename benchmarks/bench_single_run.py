@@ -5,7 +5,7 @@ Paper case = the configuration defaults (10-DOF ICE3 vehicle, 80 km/h, 50 m meas
 
 1. fast path: one warm-up ``slabtrack.simulate`` (JIT compilation / cache load), then the median
    of ``--repeats`` timed runs of ``simulate()`` (model build, static start, kernel, Dataset) and
-   of ``solver.run_batch(record=False)``; the time spent inside ``kernel.run_kernel`` itself is
+   of ``solver.run_batch(record=False)``; the time spent inside ``kernel_one.run_kernel`` itself is
    measured too (by wrapping the function object for the duration of the benchmark);
 2. reference (``benchmarks/reference.py``): one run. A probe of a few hundred steps estimates the
    full run; when that exceeds ``--ref-max-seconds`` only a fixed fraction of the steps
@@ -41,7 +41,7 @@ import scipy  # noqa: E402
 
 import slabtrack  # noqa: E402
 from slabtrack import solver  # noqa: E402
-from slabtrack.solve import kernel
+from slabtrack.solve import kernel_one as kernel  # the one-realisation kernel
 from reference import reference_simulate  # noqa: E402
 
 
@@ -54,7 +54,7 @@ def paper_config(quick: bool) -> dict:
 
 
 class KernelTimer:
-    """Accumulates the wall time of ``kernel.run_kernel`` calls while installed."""
+    """Accumulates the wall time of ``kernel_one.run_kernel`` calls while installed."""
 
     def __init__(self):
         self.orig = kernel.run_kernel
@@ -163,7 +163,7 @@ def main(argv=None) -> int:
     print(f"  simulate()              {med['simulate_s']:8.3f} s  {1e6 * med['simulate_s'] / n_steps:8.2f} µs/step"
           f"   runs: {', '.join(f'{x:.3f}' for x in fast['simulate_s'])}")
     print(f"  run_batch(record=False) {med['run_batch_s']:8.3f} s  {1e6 * med['run_batch_s'] / n_steps:8.2f} µs/step")
-    print(f"  kernel.run_kernel only  {med['run_batch_kernel_s']:8.3f} s  {1e6 * med['run_batch_kernel_s'] / n_steps:8.2f} µs/step")
+    print(f"  kernel_one.run_kernel   {med['run_batch_kernel_s']:8.3f} s  {1e6 * med['run_batch_kernel_s'] / n_steps:8.2f} µs/step")
 
     ref = time_reference(cfg, n_steps, args.ref_max_seconds, args.ref_fraction, args.probe_steps)
     how = (f"EXTRAPOLATED from {ref['steps_run']} of {n_steps} steps ({100 * ref['fraction']:.0f} %): "

@@ -276,15 +276,15 @@ def band_solve_general(U, hb, fwd, bwd, b, x):
 
 
 @njit(cache=True, boundscheck=False)
-def band_solve(op, U, b, x):
-    """K̂ x = b with the solve the operator names (``op.solve_kind``: 0 the runtime loop,
-    k ≥ 1 the unrolled variant k of :data:`slabtrack.solve.kernel.SOLVE_VARIANTS`)."""
-    if op.solve_kind == 1:
+def band_solve(kind, hb, fwd, bwd, U, b, x):
+    """K̂ x = b with the solve the operator names (``kind``: 0 the runtime loop over the profile
+    ``fwd``, ``bwd``, k ≥ 1 the unrolled variant k of :data:`slabtrack.solve.kernel.SOLVE_VARIANTS`)."""
+    if kind == 1:
         band_solve_v1(U, b, x)
-    elif op.solve_kind == 2:
+    elif kind == 2:
         band_solve_v2(U, b, x)
     else:
-        band_solve_general(U, op.hb, op.prof_fwd, op.prof_bwd, b, x)
+        band_solve_general(U, hb, fwd, bwd, b, x)
 
 
 @njit(cache=True, boundscheck=False)
@@ -450,12 +450,12 @@ def band_rhs(u, v, a, c, rnz, rcols, rM, rC, pp, qq, r):
 
 
 @njit(cache=True, boundscheck=False)
-def track_rhs(op, u, v, a, c, pp, qq, r):
-    """r = M p + C q: the stencil for the uniform two-beam track, else the band product."""
-    if op.rhs_kind == 0:
-        stencil_rhs(u, v, a, c, op.m1, op.m2, op.c1, op.c2, op.h, r)
+def track_rhs(kind, m1, m2, c1, c2, h, rnz, rcols, rM, rC, u, v, a, c, pp, qq, r):
+    """r = M p + C q: the stencil for the uniform two-beam track (kind 0), else the band rows."""
+    if kind == 0:
+        stencil_rhs(u, v, a, c, m1, m2, c1, c2, h, r)
     else:
-        band_rhs(u, v, a, c, op.rnz, op.rcols, op.rM, op.rC, pp, qq, r)
+        band_rhs(u, v, a, c, rnz, rcols, rM, rC, pp, qq, r)
 
 
 @njit(cache=True, boundscheck=False)
@@ -592,6 +592,14 @@ def run_kernel(st, op, wh, veh, law, rz, state, out):
     CH, linear, tol, max_iter = law.CH, law.linear, law.tol, law.max_iter
     n_steps, dt, coef, gamma, rec_every, max_disp = st.n_steps, st.dt, st.coef, st.gamma, st.rec_every, st.max_disp
     rail_dofs, rail_centre, window = op.rail_dofs, op.rail_centre, op.window
+    solve_kind, hb, prof_fwd, prof_bwd = op.solve_kind, op.hb, op.prof_fwd, op.prof_bwd
+    rhs_kind, m1, m2, c1, c2, h = op.rhs_kind, op.m1, op.m2, op.c1, op.c2, op.h
+    rnz, rcols, rM, rC = op.rnz, op.rcols, op.rM, op.rC
+    x_left, n_el, shape_coef, shape_scale = op.x_left, op.n_el, op.shape_coef, op.shape_scale
+    EIr, EIs = op.EIr, op.EIs
+    env_nq, env_pu, env_iu, env_cu, env_pv, env_iv, env_cv = op.env_nq, op.env_pu, op.env_iu, op.env_cu, op.env_pv, \
+        op.env_iv, op.env_cv
+    env_scale = rz.env_scale
     obs_idx, obs_coef = op.obs_idx, op.obs_coef
     n = u.shape[0]
     nw = x0.shape[0]
@@ -635,8 +643,8 @@ def run_kernel(st, op, wh, veh, law, rz, state, out):
 
     for step in range(1, n_steps + 1):
         t = step * dt
-        track_rhs(op, u, v, a, coef, pp, qq, r)
-        wheel_elements(x0, speed * t, op.x_left, op.h, op.n_el, op.shape_coef, op.shape_scale, ew, Nw)
+        track_rhs(rhs_kind, m1, m2, c1, c2, h, rnz, rcols, rM, rC, u, v, a, coef, pp, qq, r)
+        wheel_elements(x0, speed * t, x_left, h, n_el, shape_coef, shape_scale, ew, Nw)
         if vehicle_on:
             # columns of K̂⁻¹ for the rail DOFs of each wheel's element (all lanes at once)
             for j in range(nw):
@@ -647,7 +655,7 @@ def run_kernel(st, op, wh, veh, law, rz, state, out):
                         for dd in range(2):
                             unit[:] = 0.0
                             unit[rd[2 * nd + dd], :] = 1.0
-                            band_solve(op, U, unit, G[j, found, dd])
+                            band_solve(solve_kind, hb, prof_fwd, prof_bwd, U, unit, G[j, found, dd])
                     gsl[j, 2 * nd] = 2 * found
                     gsl[j, 2 * nd + 1] = 2 * found + 1
             # vehicle free response, all lanes at once
@@ -793,7 +801,7 @@ def run_kernel(st, op, wh, veh, law, rz, state, out):
             rb1[0] = x1_0
             rb2[0] = x2_0
             rb3[0] = x3_0
-        band_solve(op, U, r, un)
+        band_solve(solve_kind, hb, prof_fwd, prof_bwd, U, r, un)
         for i in range(n):
             unr = un[i]
             ur = u[i]
@@ -878,19 +886,18 @@ def run_kernel(st, op, wh, veh, law, rz, state, out):
                 zdd[:, l] = 0.0
                 F[:, l] = 0.0
         # envelopes over the measured zone
-        if op.rhs_kind == 0:  # the uniform two-beam track: closed form, mesh-end nodes per lane
-            kpad_node = rz.env_scale[E_PAD_F]
-            kbed_node = rz.env_scale[E_BED_F]
-            envelopes_two_beam(u, v, zone_nodes, kz_lo, kz_hi, op.h, op.EIr, op.EIs, op.c1, op.c2, kpad_node, kbed_node,
+        if rhs_kind == 0:  # the uniform two-beam track: closed form, mesh-end nodes per lane
+            kpad_node = env_scale[E_PAD_F]
+            kbed_node = env_scale[E_BED_F]
+            envelopes_two_beam(u, v, zone_nodes, kz_lo, kz_hi, h, EIr, EIs, c1, c2, kpad_node, kbed_node,
                                env_max, env_min)
             for kz in range(nz):
                 if kz < kz_lo or kz >= kz_hi:
                     for l in range(1):
-                        _envelope_end(u[:, l], v[:, l], zone_nodes[kz], nn_last, op.h, op.EIr, op.EIs, op.c1, op.c2,
+                        _envelope_end(u[:, l], v[:, l], zone_nodes[kz], nn_last, h, EIr, EIs, c1, c2,
                                       kpad_node[kz, l], kbed_node[kz, l], env_max[:, kz, l], env_min[:, kz, l])
         else:
-            envelopes(u, v, op.env_nq, op.env_pu, op.env_iu, op.env_cu, op.env_pv, op.env_iv, op.env_cv, rz.env_scale,
-                      env_max, env_min)
+            envelopes(u, v, env_nq, env_pu, env_iu, env_cu, env_pv, env_iv, env_cv, env_scale, env_max, env_min)
         for l in range(1):
             for o in range(obs_idx.shape[0]):
                 for qn in range(obs_idx.shape[1]):

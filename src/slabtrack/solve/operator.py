@@ -20,7 +20,7 @@ on the run's mesh.
 
 Moments: Euler–Bernoulli ``M = −EI w''`` from the Hermite shape functions, Timoshenko the element's
 end moments from its stiffness (``M = EI dφ/dx``, linear along the exact element); at a node the
-mean of the two adjacent elements (docs/theory.md §6.7).
+mean of the two adjacent elements (docs/theory.md §6.6, §7.2).
 """
 
 from __future__ import annotations
