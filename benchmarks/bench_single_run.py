@@ -40,7 +40,7 @@ import numba  # noqa: E402
 import scipy  # noqa: E402
 
 import slabtrack  # noqa: E402
-from slabtrack import solver  # noqa: E402
+from slabtrack.solve import solver  # noqa: E402
 from slabtrack.solve import kernel_one as kernel  # the one-realisation kernel
 from reference import reference_simulate  # noqa: E402
 
