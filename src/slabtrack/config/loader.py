@@ -26,6 +26,7 @@ from ..base.units import to_si
 from ..model.train_presets import TRAINS as TRAIN_PRESETS
 from ..model.vehicle import PRESETS as VEHICLE_PRESETS
 from ..model.vehicle import VehicleParameters
+from .track import TRACK_TYPE_NAMES, apply_track_type, check_track, is_double_beam, plate_properties
 
 __all__ = ["load_config", "preset_text", "PRESET_NAMES", "SCHEMA", "config_to_json", "flatten"]
 
@@ -61,18 +62,38 @@ _PARAM_BOUNDS = {"kg": (1.0, 1e6), "kg*m^2": (1.0, 1e8), "N/m": (1e2, 1e11), "N*
 MAX_ELEMENTS = 100_000
 MAX_STEPS = 5_000_000
 
+def _segment_fields(beam: str) -> dict:
+    """Keys of a segmented (prefabricated) slab or base: joints every ``segment_length``."""
+    return {
+        "segment_length": Field("m", None, "pos", f"{beam} cut into segments of this length (slab pitch including the joint gap); a whole multiple of element_length; absent: a continuous {beam}", min=0.1, max=1000.0),
+        "joint_offset": Field("m", None, "num", f"x of one {beam} joint (the others follow at segment_length); on a node; default half-way between two rail seats (discrete fastenings), else 0", min=-10000.0, max=10000.0),
+        "dowel_stiffness": Field("N/m", None, "nonneg", f"shear coupling (dowels) across a {beam} joint; default 0: free joints (no moment, no shear)", min=0.0, max=1e13),
+    }
+
+
 SCHEMA: dict[str, Any] = {
     "track": {
         "length": Field("m", 50.0, "pos", "length of the measured zone", min=1.0, max=5000.0),
         "element_length": Field("m", 0.25, "pos", "finite-element size h; must divide length and extension", min=0.001, max=5.0),
         "extension": Field("m", 25.0, "nonneg", "unmeasured track added at each end; ≥ vehicle span + clearance (24.9 m for the ICE3) lets every wheel pass the whole measured zone (otherwise a warning)", min=0.0, max=5000.0),
+        "type": Field(None, "double_beam", _choice("double_beam", *TRACK_TYPE_NAMES), "the track: `double_beam` (the paper's rail on a pad layer on a slab on the bed, the keys below), or a slab-track preset whose components fill the tables below, each key overridable (docs/track-types.md §8)"),
         "rail": {
             "EI": Field("N*m^2", 6.65e6, "pos", "rail bending stiffness (one UIC60 rail)", min=1000.0, max=10000000000.0),
             "mass": Field("kg/m", 60.34, "pos", "rail mass per length", min=1.0, max=1000.0),
+            "model": Field(None, "euler_bernoulli", _choice("euler_bernoulli", "timoshenko"), "beam theory of the rail; `timoshenko` adds shear deformation (needs shear_stiffness, or shear_modulus and shear_area; a preset gives its rail's κGA)"),
+            "shear_stiffness": Field("N", None, "pos", "Timoshenko rail: shear stiffness κGA", min=1e5, max=1e11),
+            "shear_modulus": Field("Pa", None, "pos", "Timoshenko rail: shear modulus G (with shear_area, instead of shear_stiffness)", min=1e9, max=1e12),
+            "shear_area": Field("m^2", None, "pos", "Timoshenko rail: effective shear area κA (with shear_modulus)", min=1e-5, max=1.0),
         },
         "pad": {
             "stiffness": Field("N/m^2", 40e6, "pos", "rail-pad stiffness per length of rail, k1", min=10000.0, max=1000000000000.0),
             "damping": Field("N*s/m^2", 6.3e3, "nonneg", "rail-pad damping per length, c1", min=0.0, max=1000000000.0),
+        },
+        "fastening": {
+            "spacing": Field("m", None, "pos", "discrete rail fastenings (rail seats) every `spacing`, instead of the continuous [track.pad]; a whole multiple of element_length", min=0.05, max=100.0),
+            "offset": Field("m", None, "num", "x of one rail seat (the others follow at `spacing`); on a node; default 0", min=-10000.0, max=10000.0),
+            "stiffness": Field("N/m", None, "pos", "stiffness of one rail seat (rail pad and baseplate pad in series)", min=1e4, max=1e11),
+            "damping": Field("N*s/m", None, "nonneg", "damping of one rail seat", min=0.0, max=1e9),
         },
         "slab": {
             "EI": Field("N*m^2", 233.3e6, "pos", "slab bending stiffness at the reference thickness", min=1000.0, max=10000000000000.0),
@@ -82,9 +103,28 @@ SCHEMA: dict[str, Any] = {
             "width": Field("m", None, "pos", "slab width carried by the modelled rail (geometric mode)", min=0.01, max=20.0),
             "youngs_modulus": Field("Pa", None, "pos", "concrete Young's modulus (geometric mode)", min=1000000.0, max=1000000000000.0),
             "density": Field("kg/m^3", None, "pos", "concrete density (geometric mode)", min=100.0, max=20000.0),
+            **_segment_fields("slab"),
+        },
+        "slab_base": {
+            "stiffness": Field("N/m^2", None, "pos", "continuous layer between slab and base: modulus per length of rail (an interlayer E b / t, or two bonded concrete layers, docs/track-types.md §1.4)", min=1e4, max=1e15),
+            "damping": Field("N*s/m^2", None, "nonneg", "continuous slab–base layer: damping per length (default 0)", min=0.0, max=1e9),
+            "spacing": Field("m", None, "pos", "discrete slab–base supports every `spacing` instead of a continuous layer; a whole multiple of element_length", min=0.05, max=100.0),
+            "offset": Field("m", None, "num", "discrete slab–base supports: x of one support; default 0", min=-10000.0, max=10000.0),
+            "support_stiffness": Field("N/m", None, "pos", "discrete slab–base supports: stiffness of one support", min=1e4, max=1e13),
+            "support_damping": Field("N*s/m", None, "nonneg", "discrete slab–base supports: damping of one support (default 0)", min=0.0, max=1e9),
+        },
+        "base": {
+            "EI": Field("N*m^2", None, "pos", "base layer (base plate, hydraulically bonded layer) under the slab, a third beam on the bed: bending stiffness per rail (at reference_thickness)", min=1000.0, max=1e13),
+            "mass": Field("kg/m", None, "pos", "base layer: mass per length per rail (at reference_thickness)", min=1.0, max=1e6),
+            "thickness": Field("m", None, "pos", "base layer thickness: scales EI ∝ d³ and mass ∝ d from reference_thickness, or with width/youngs_modulus/density gives EI = E b d³/12, m = ρ b d", min=0.01, max=5.0),
+            "reference_thickness": Field("m", None, "pos", "base layer: thickness at which EI and mass are given", min=0.01, max=5.0),
+            "width": Field("m", None, "pos", "base layer width carried by the modelled rail (geometric mode; half the full width)", min=0.01, max=20.0),
+            "youngs_modulus": Field("Pa", None, "pos", "base layer Young's modulus (geometric mode)", min=1e6, max=1e12),
+            "density": Field("kg/m^3", None, "pos", "base layer density (geometric mode)", min=100.0, max=20000.0),
+            **_segment_fields("base"),
         },
         "bed": {
-            "stiffness": Field("N/m^2", 5.04e8, "pos_or_array", "track-bed (Winkler) modulus k2; a number or one value per element (1e15: an effectively rigid support)", min=10000.0, max=1e15),
+            "stiffness": Field("N/m^2", 5.04e8, "pos_or_array", "track-bed (Winkler) modulus k2 under the slab (under the base if there is one); a number or one value per element (1e15: an effectively rigid support)", min=10000.0, max=1e15),
             "damping": Field("N*s/m^2", 41.8e3, "nonneg", "track-bed damping c2", min=0.0, max=1000000000.0),
             "stiffness_file": Field(None, None, "file", "measured bed: CSV `x [m], <name> [unit]` of a track stiffness (force/length, converted to k2 for this track) or a bed modulus (force/area), averaged over each element (docs/bed-from-measurements.md); instead of `stiffness`"),
             "stiffness_outside": Field(None, "error", _choice("error", "nearest"), "mesh outside the record of `stiffness_file`: an error, or the record's end values extended"),
@@ -126,6 +166,8 @@ SCHEMA: dict[str, Any] = {
 
 #: Sections that other modules validate (random inputs, irregularity).
 PASS_THROUGH = ("random", "irregularity")
+#: Tables of track components that only a track which has them holds (config/track.py).
+OPTIONAL_TABLES = ("track.fastening", "track.slab_base", "track.base")
 
 PRESET_NAMES = ("paper", "paper-mc", "verification", "paper-table3", "paper-table3-fixed-mean", "paper-table3-field")
 #: Presets that are study files (``slabtrack study``), not configurations.
@@ -234,6 +276,8 @@ def _resolve(section: dict, schema: dict, prefix: str) -> dict:
     for key, spec in schema.items():
         where = f"{prefix}.{key}" if prefix else key
         if isinstance(spec, dict):
+            if where in OPTIONAL_TABLES and key not in section:
+                continue  # a component the track does not have: absent from the resolved config
             out[key] = _resolve(section.get(key, {}), spec, where)
         elif key in section and section[key] is not None:
             out[key] = _validate_field(where, spec, section[key])
@@ -388,8 +432,10 @@ def load_config(source: str | Path | dict | None = None, base_dir: str | Path | 
         raw = read_toml(source, "config")
         if base_dir is None:
             base_dir = Path(source).resolve().parent
+    raw = apply_track_type(raw)
     cfg = _resolve(raw, SCHEMA, "")
     _check_consistency(cfg)
+    check_track(cfg, raw.get("track"))
     _resolve_bed_file(cfg, raw, base_dir)
     if "random" in raw:
         cfg["random"] = resolve_random(raw["random"], cfg, base_dir)
@@ -417,7 +463,7 @@ def _read_stiffness_file(key: str, value: Any, cfg: dict, base_dir, min_points: 
     if rec.quantity == TRACK_STIFFNESS:
         from ..model.trackstiffness import bed_modulus
 
-        k2 = bed_modulus(rec.values, track_layers(cfg), where=f"{key} ({Path(entry['path']).name})",
+        k2 = bed_modulus(rec.values, track_layers(cfg, key, value), where=f"{key} ({Path(entry['path']).name})",
                          rows=rec.rows)
     return entry, rec, k2
 
@@ -512,11 +558,14 @@ def resolve_random(section: Any, cfg: dict, base_dir: str | Path | None = None) 
     # a [random] table with only [random.pad] leaves the bed as configured (track.bed.stiffness)
     out = StiffnessSpec.from_dict(bed_part, key="random").to_dict() if bed_part or "pad" not in section else {}
     if "pad" in section:
-        pad_defaults = {"mean": cfg["track"]["pad"]["stiffness"], "parameterisation": "fixed_mean"}
+        # discrete fastenings: the stiffness of each rail seat (N/m), one value per seat
+        seats = cfg["track"].get("fastening")
+        pad_defaults = {"mean": (seats or cfg["track"].get("pad"))["stiffness"], "parameterisation": "fixed_mean"}
         pad = section["pad"]
         if isinstance(pad, dict) and "sd" in pad and "mean" not in pad:
             pad_defaults["parameterisation"] = pad.get("parameterisation", "fixed_mean")
-        out["pad"] = StiffnessSpec.from_dict(pad, key="random.pad", defaults=pad_defaults).to_dict()
+        out["pad"] = StiffnessSpec.from_dict(pad, key="random.pad", defaults=pad_defaults,
+                                             stiffness_unit="N/m" if seats else "N/m^2").to_dict()
     return out
 
 
@@ -530,25 +579,26 @@ def vehicle_parameters(cfg: dict) -> VehicleParameters:
     return replace(base, **overrides)
 
 
-def track_layers(cfg: dict):
+def track_layers(cfg: dict, key: str = "track", value: Any = None):
     """The rail, pad and slab of a resolved configuration that carry the bed
-    (:class:`slabtrack.model.trackstiffness.TrackLayers`; slab EI after thickness scaling)."""
+    (:class:`slabtrack.model.trackstiffness.TrackLayers`; slab EI after thickness scaling).
+
+    Only the double beam has them: for any other track (fastenings, base layer, Timoshenko
+    rail, slab joints) a ConfigError under ``key`` (the input that needs the conversion of a
+    measured track stiffness to the bed modulus, docs/theory.md §9.6)."""
     from ..model.trackstiffness import TrackLayers
 
     tr = cfg["track"]
+    if not is_double_beam(cfg):
+        raise ConfigError(key, value if value is not None else "track stiffness", "a measured track stiffness (force/length) "
+                          "is converted to the bed modulus with the double beam (docs/theory.md §9.6), and this track is "
+                          "not one: give a bed-modulus record (force/area) instead")
     return TrackLayers(tr["rail"]["EI"], tr["pad"]["stiffness"], slab_properties(cfg)[0])
 
 
 def slab_properties(cfg: dict) -> tuple[float, float]:
     """Slab (EI in N m², mass in kg/m) after thickness scaling (docs/theory.md §2.4)."""
-    s = cfg["track"]["slab"]
-    if s["width"] is not None:
-        d = s["thickness"]
-        return s["youngs_modulus"] * s["width"] * d**3 / 12.0, s["density"] * s["width"] * d
-    if s["thickness"] is None:
-        return s["EI"], s["mass"]
-    ratio = s["thickness"] / s["reference_thickness"]
-    return s["EI"] * ratio**3, s["mass"] * ratio
+    return plate_properties(cfg["track"]["slab"])
 
 
 # canonical JSON and dotted flattening have one home, slabtrack.base.canonical (below this layer)

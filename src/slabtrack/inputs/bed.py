@@ -65,8 +65,17 @@ def _suggest(word: str, options) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
-def _validated(raw: dict, key: str) -> dict:
-    """Check and convert the field values in ``raw``; errors name ``key.<field>``."""
+def _units(stiffness_unit: str) -> dict:
+    """UNITS with the stiffness fields (sd, mean, floor) in ``stiffness_unit``."""
+    return {n: (stiffness_unit if u == "N/m^2" else u) for n, u in UNITS.items()}
+
+
+def _validated(raw: dict, key: str, stiffness_unit: str = "N/m^2") -> dict:
+    """Check and convert the field values in ``raw``; errors name ``key.<field>``.
+
+    ``stiffness_unit``: unit of sd, mean and floor — N/m^2 for a layer modulus per element,
+    N/m for the stiffness of one rail seat (discrete fastenings)."""
+    units = _units(stiffness_unit)
     out = {}
     for name, allowed in CHOICES.items():
         v = raw[name]
@@ -74,7 +83,7 @@ def _validated(raw: dict, key: str) -> dict:
             raise ConfigError(f"{key}.{name}", v, f"must be one of {', '.join(allowed)}"
                               + _suggest(v, allowed))
         out[name] = v
-    for name, unit in UNITS.items():
+    for name, unit in units.items():
         v = raw[name]
         out[name] = None if (v is None and name == "floor") else to_si(f"{key}.{name}", v, unit)
 
@@ -84,17 +93,17 @@ def _validated(raw: dict, key: str) -> dict:
 
     need("cov", out["cov"] > 0, "must be > 0")
     need("cov", out["cov"] <= _MAX_COV, f"absurd: a coefficient of variation must be <= {_MAX_COV}")
-    need("sd", out["sd"] > 0, "must be > 0 (N/m^2)")
-    need("mean", out["mean"] > 0, "must be > 0 (N/m^2)")
+    need("sd", out["sd"] > 0, f"must be > 0 ({stiffness_unit})")
+    need("mean", out["mean"] > 0, f"must be > 0 ({stiffness_unit})")
     need("correlation_length", out["correlation_length"] > 0, "must be > 0 (m)")
     for name, (lo, hi) in BOUNDS.items():  # physically meaningful ranges (docs/config.md)
         if out[name] is not None:
-            need(name, lo <= out[name] <= hi, f"must lie in {lo:g} … {hi:g} {UNITS[name] or ''}".rstrip()
+            need(name, lo <= out[name] <= hi, f"must lie in {lo:g} … {hi:g} {units[name] or ''}".rstrip()
                  + " (physically meaningful range, docs/config.md)")
     need("smoothness", 0 < out["smoothness"] <= _MAX_NU, f"Matern nu must be in (0, {_MAX_NU}]")
     mean = out["sd"] / out["cov"] if out["parameterisation"] == "paper" else out["mean"]
     if out["floor"] is not None:
-        need("floor", 0 < out["floor"] < mean, f"must be > 0 and < the target mean {mean:.6g} N/m^2")
+        need("floor", 0 < out["floor"] < mean, f"must be > 0 and < the target mean {mean:.6g} {stiffness_unit}")
     need("sampling", out["sampling"] == "mc" or out["model"] == "variable",
          f"only 'mc' with model = {out['model']!r} (LHS/Sobol designs are for model = 'variable')")
     return out
@@ -224,7 +233,8 @@ class StiffnessSpec:
         return self.floor if self.floor is not None else FLOOR_FRACTION * self.target_mean
 
     @classmethod
-    def from_dict(cls, d: dict, key: str = "random", defaults: dict | None = None) -> StiffnessSpec:
+    def from_dict(cls, d: dict, key: str = "random", defaults: dict | None = None,
+                  stiffness_unit: str = "N/m^2") -> StiffnessSpec:
         """Validated spec from a config table.
 
         Parameters
@@ -237,6 +247,10 @@ class StiffnessSpec:
         defaults : dict, optional
             Overrides of the class defaults, e.g. ``{"mean": 40e6, "parameterisation":
             "fixed_mean"}`` for the rail pads.
+        stiffness_unit : str
+            Unit of ``sd``, ``mean`` and ``floor``: ``"N/m^2"`` (a layer modulus per element,
+            default) or ``"N/m"`` (one discrete rail seat, ``[random.pad]`` with
+            ``[track.fastening]``).
 
         Raises
         ------
@@ -264,7 +278,7 @@ class StiffnessSpec:
                               "give the file instead")
         if raw.get("conditioning_file") is not None:
             raw.update(_conditioning_from_file(raw, key))
-        out = _validated(raw, key)
+        out = _validated(raw, key, stiffness_unit)
         out.update(_validated_conditioning(raw, key, out))
         derived = {"paper": ("mean", out["sd"] / out["cov"]),
                    "fixed_mean": ("sd", out["cov"] * out["mean"])}[out["parameterisation"]]
@@ -273,7 +287,7 @@ class StiffnessSpec:
             rule = "sd/cov" if name == "mean" else "cov*mean"
             raise ConfigError(f"{key}.{name}", d[name],
                               f"contradicts parameterisation = {out['parameterisation']!r} "
-                              f"({name} = {rule} = {implied:.6g} N/m^2); give cov, or change "
+                              f"({name} = {rule} = {implied:.6g} {stiffness_unit}); give cov, or change "
                               "the parameterisation")
         return cls(**out)
 

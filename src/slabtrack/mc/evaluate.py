@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..inputs.bed import StiffnessSampler, StiffnessSpec
+from ..inputs.bed import StiffnessSampler
 from ..config.loader import config_to_json, load_config
+from ..config.spec import irregularity_spec, run_spec
+from ..config.track import require_double_beam
 from ..base.errors import ConfigError
 from ..solve.quasistatic import COMPANION_OF, QS_PREFIX, Companion
 from ..solve.results import SUMMARY_UNITS, summaries, to_dataset
@@ -39,24 +41,22 @@ class Realisation:
         with warnings.catch_warnings():  # the caller's load_config has warned already
             warnings.simplefilter("ignore")
             cfg = load_config(config)
+        spec = run_spec(cfg)
+        require_double_beam(cfg)  # until build_model runs any TrackStack (spec.track.stack)
         self.model = build_model(cfg)
         self.cfg = cfg
+        self.spec = spec
         self.root_seed = int(root_seed)
         edges = self.model.mesh.edges
-        rnd = cfg.get("random")
+        rnd = spec.random
         self.bed = self.pad = None
         if rnd is not None:
-            bed = {k: v for k, v in rnd.items() if k != "pad"}
-            if bed:  # a [random] table with only [random.pad] leaves the bed as configured
-                self.bed = StiffnessSampler(StiffnessSpec.from_dict(bed, "random"), edges, n_samples, root_seed, "bed")
-            if rnd.get("pad") is not None:
-                self.pad = StiffnessSampler(StiffnessSpec.from_dict(rnd["pad"], "random.pad"), edges,
+            if rnd.bed is not None:  # a [random] table with only [random.pad] leaves the bed as configured
+                self.bed = StiffnessSampler(rnd.bed, edges, n_samples, root_seed, "bed")
+            if rnd.pad is not None:  # per element, or per rail seat with discrete fastenings
+                self.pad = StiffnessSampler(rnd.pad, edges if rnd.pad_cells is None else rnd.pad_cells,
                                             n_samples, root_seed, "pad")
-        self.irregularity = None
-        if "irregularity" in cfg:
-            from ..inputs.irregularity import IrregularitySpec
-
-            self.irregularity = IrregularitySpec.from_dict(cfg["irregularity"], element_length=None)
+        self.irregularity = spec.irregularity
 
     def companion(self):
         """The quasi-static companion of this run's model (built once, :mod:`slabtrack.solve.quasistatic`)."""
@@ -101,13 +101,8 @@ def is_random(cfg: dict) -> bool:
     ``[random.pad]`` or a random ``[irregularity]`` spectrum with a non-zero amplitude."""
     if cfg.get("random"):
         return True
-    irr = cfg.get("irregularity")
-    if irr is None:
-        return False
-    from ..inputs.irregularity import IrregularitySpec
-
-    spec = IrregularitySpec.from_dict(irr, element_length=None)
-    return spec.psd is not None and spec.amplitude_scale > 0
+    spec = irregularity_spec(cfg)
+    return spec is not None and spec.psd is not None and spec.amplitude_scale > 0
 
 
 def require_random(cfg: dict, name: str = "config") -> None:

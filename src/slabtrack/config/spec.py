@@ -1,0 +1,223 @@
+"""A typed configuration resolved once: :class:`RunSpec`, frozen dataclasses over the resolved dict.
+
+:func:`slabtrack.config.loader.load_config` validates every input and returns the *resolved*
+configuration, a plain dict of SI numbers and embedded files: it is what a Monte Carlo store
+hashes and keeps, and what travels to remote workers. :func:`run_spec` derives from that dict,
+deterministically and cheaply, the typed objects the program computes with — the track stack
+and its mesh, the vehicle's cars or loads, contact, solver and output settings, the random
+stiffness specs and the irregularity spec — so that no consumer re-reads or re-validates a
+section of the dict. :func:`resolve` does both steps for a path, a dict or None.
+
+Where the validation lives (one place per section, all reached from ``load_config``):
+
+* the schema (units, ranges, choices, unknown keys): ``config/loader.py``;
+* ``[track]`` components against each other and the mesh: ``config/track.py``;
+* ``[random]`` (and ``[random.pad]``): :meth:`slabtrack.inputs.bed.StiffnessSpec.from_dict`,
+  called by ``loader.resolve_random`` with the track's defaults (pad mean, per-seat units);
+* ``[irregularity]``: :meth:`slabtrack.inputs.irregularity.IrregularitySpec.from_dict`, called
+  by ``loader.resolve_irregularity``;
+* study files: ``config/study.py`` (:class:`StudySpec`).
+
+The typed objects here are built from already validated values (their own ``__post_init__``
+checks are invariants, not user-facing validation).
+
+Why frozen dataclasses (not pydantic or attrs): no new dependency; numpy arrays (per-element bed
+stiffness, fastening cells) are plain fields; they are already the style of the model's
+``Beam``, ``Connection``, ``TrackStack`` and of ``StiffnessSpec`` and ``IrregularitySpec``, which
+the spec holds as they are; and the user-facing errors stay the package's one-line
+:class:`~slabtrack.base.errors.ConfigError` naming the config key, which pydantic's multi-line
+``ValidationError`` would have to be translated into. The validation that a library would give
+(types, ranges, choices) is the schema's, which also generates docs/config.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..inputs.bed import StiffnessSpec
+from ..inputs.irregularity import IrregularitySpec
+from ..model.track import Mesh
+from ..model.trackstack import StackModel, TrackStack, build_stack
+from ..model.vehicle import MovingLoads
+from .loader import load_config, vehicle_cars
+from .track import fastening_cells, is_double_beam, track_stack
+
+__all__ = ["RunSpec", "TrackSpec", "VehicleSpec", "ContactSpec", "SolverSpec", "OutputSpec", "RandomSpec",
+           "resolve", "run_spec", "random_spec", "irregularity_spec"]
+
+
+@dataclass(frozen=True)
+class TrackSpec:
+    """The track: its component stack on a uniform mesh.
+
+    Attributes
+    ----------
+    type : str
+        ``"double_beam"`` or the name of a slab-track preset (``track.type``).
+    stack : TrackStack
+        Beams top first and the connection under each (:func:`slabtrack.config.track.track_stack`).
+    mesh : Mesh
+        Uniform mesh over ``[-extension, length + extension]`` m, measured zone ``(0, length)``.
+    double_beam : bool
+        True for the paper's two-beam track (continuous pad and bed, Euler–Bernoulli, no
+        joints), the one today's time-stepping solver runs.
+    """
+
+    type: str
+    stack: TrackStack
+    mesh: Mesh
+    double_beam: bool
+
+    def build(self) -> StackModel:
+        """The assembled banded M, C, K of the stack on the mesh (:func:`~slabtrack.model.trackstack.build_stack`)."""
+        m = self.mesh
+        return build_stack(self.stack, m.x_left, m.element_length, m.n_elements)
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """The vehicle: 10-DOF cars or moving loads, speed and passage (SI).
+
+    Attributes
+    ----------
+    type : {"ten_dof", "moving_load"}
+    cars : tuple of (VehicleParameters, float)
+        10-DOF cars and the distance (m) of each car's leading axle behind the train's; empty
+        for moving loads.
+    loads : MovingLoads or None
+        Moving loads (N) and offsets (m) behind the first; None for 10-DOF cars.
+    speed : float
+        m/s.
+    single_rail : bool
+    start, stop : float or None
+        x (m) of the leading wheel at the start and the end of the run (None: the default).
+    clearance : float
+        m.
+    """
+
+    type: str
+    cars: tuple
+    loads: MovingLoads | None
+    speed: float
+    single_rail: bool
+    start: float | None
+    stop: float | None
+    clearance: float
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """Wheel–rail contact: model, wheel profile, Hertz coefficient (N/m^1.5 or None), iterations."""
+
+    model: str
+    profile: str
+    coefficient: float | None
+    tolerance: float
+    max_iterations: int
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """Newmark time stepping: dt (s), beta, gamma, divergence threshold (m)."""
+
+    dt: float
+    beta: float
+    gamma: float
+    max_displacement: float
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """Observation points (m) and the recording interval (steps)."""
+
+    observation_points: tuple
+    record_every: int
+
+
+@dataclass(frozen=True)
+class RandomSpec:
+    """Random stiffness inputs.
+
+    Attributes
+    ----------
+    bed : StiffnessSpec or None
+        Track-bed modulus k2, one value per element (None: the bed as configured).
+    pad : StiffnessSpec or None
+        Rail pads: with the continuous ``[track.pad]`` layer a modulus k1 per element (N/m^2);
+        with discrete ``[track.fastening]`` the stiffness of each rail seat (N/m), one value
+        per seat.
+    pad_cells : ndarray (n_seats + 1,) or None
+        Edges (m) of the rail seats' cells (:func:`slabtrack.config.track.fastening_cells`),
+        on which the pad values are drawn; None: the mesh elements.
+    """
+
+    bed: StiffnessSpec | None
+    pad: StiffnessSpec | None
+    pad_cells: np.ndarray | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run, typed: built once from the resolved configuration ``config`` (:func:`run_spec`).
+
+    ``config`` is the resolved dict itself (the stored, hashed, transported form).
+    """
+
+    track: TrackSpec
+    vehicle: VehicleSpec
+    contact: ContactSpec
+    solver: SolverSpec
+    output: OutputSpec
+    random: RandomSpec | None
+    irregularity: IrregularitySpec | None
+    config: dict = field(compare=False, repr=False)
+
+
+def random_spec(cfg: dict) -> RandomSpec | None:
+    """The typed ``[random]`` of a resolved configuration (None without one)."""
+    rnd = cfg.get("random")
+    if rnd is None:
+        return None
+    bed = {k: v for k, v in rnd.items() if k != "pad"}
+    seats = "fastening" in cfg["track"]
+    return RandomSpec(
+        bed=StiffnessSpec.from_dict(bed, "random") if bed else None,
+        pad=StiffnessSpec.from_dict(rnd["pad"], "random.pad", stiffness_unit="N/m" if seats else "N/m^2")
+        if rnd.get("pad") is not None else None,
+        pad_cells=fastening_cells(cfg))
+
+
+def irregularity_spec(cfg: dict) -> IrregularitySpec | None:
+    """The typed ``[irregularity]`` of a resolved configuration (files already embedded)."""
+    if "irregularity" not in cfg:
+        return None
+    return IrregularitySpec.from_dict(cfg["irregularity"], element_length=None)
+
+
+def run_spec(cfg: dict) -> RunSpec:
+    """The :class:`RunSpec` of a *resolved* configuration (``load_config``'s result); no I/O."""
+    tr, veh, con, sol, out = cfg["track"], cfg["vehicle"], cfg["contact"], cfg["solver"], cfg["output"]
+    h = tr["element_length"]
+    n_el = int(round((tr["length"] + 2 * tr["extension"]) / h))
+    track = TrackSpec(tr.get("type", "double_beam"), track_stack(cfg), Mesh(-tr["extension"], h, n_el, (0.0, tr["length"])),
+                      is_double_beam(cfg))
+    if veh["type"] == "ten_dof":
+        cars, loads = tuple(vehicle_cars(cfg)), None
+    else:
+        cars, loads = (), MovingLoads(np.asarray(veh["load"], float), np.asarray(veh["load_offsets"], float))
+    vehicle = VehicleSpec(veh["type"], cars, loads, veh["speed"], veh["single_rail"], veh["start"], veh["stop"],
+                          veh["clearance"])
+    return RunSpec(
+        track=track, vehicle=vehicle,
+        contact=ContactSpec(con["model"], con["profile"], con["coefficient"], con["tolerance"], con["max_iterations"]),
+        solver=SolverSpec(sol["dt"], sol["beta"], sol["gamma"], sol["max_displacement"]),
+        output=OutputSpec(tuple(out["observation_points"]), out["record_every"]),
+        random=random_spec(cfg), irregularity=irregularity_spec(cfg), config=cfg)
+
+
+def resolve(source=None, base_dir=None) -> RunSpec:
+    """Validate and resolve a configuration (path, dict or None) and type it: ``run_spec(load_config(...))``."""
+    return run_spec(load_config(source, base_dir))
+
