@@ -102,6 +102,21 @@ def test_preset_keys_are_overridden_one_by_one():
     assert w[1] < w[0]
 
 
+def test_rheda2000_preset_file_is_the_rheda2000_track_type():
+    import tomllib
+
+    raw = tomllib.loads(preset_text("rheda2000"))
+    cfg = load_config(raw)
+    assert cfg["track"]["type"] == "rheda2000"
+    ref = load_config({"track": {"type": "rheda2000", "element_length": 0.1625, "length": 52.0, "extension": 26.0}})
+    assert cfg["track"] == ref["track"]
+    tr = cfg["track"]
+    n = int(round((tr["length"] + 2 * tr["extension"]) / tr["element_length"]))
+    _same_matrices(_build(cfg), build_stack(tp.rheda2000(), -tr["extension"], tr["element_length"], n))
+    res = CliRunner().invoke(main, ["config", "--preset", "rheda2000"])
+    assert res.exit_code == 0 and res.output == preset_text("rheda2000")
+
+
 def test_pad_table_smears_the_preset_fastenings_and_matches_the_smeared_preset():
     keys = _mesh_keys("crts2")
     f = tp.CRTS2.fastening

@@ -191,7 +191,7 @@ def run(config, output, plot, force):
 @click.option("--preset", default="paper", show_default=True,
               help="paper (one deterministic passage) | paper-mc (the paper track with a [random] bed, for "
                    "`slabtrack mc`) | verification | paper-table3 | paper-table3-fixed-mean | paper-table3-field (study files, for "
-                   "`slabtrack study`)")
+                   "`slabtrack study`) | rheda2000 (a Rheda 2000 track from components; assembled, not yet run in time)")
 @_friendly
 def config(preset):
     """Print a complete, commented configuration (TOML) that runs as is (or a study file)."""
@@ -253,14 +253,14 @@ def mc(config, n, precision, max_samples, store, executor, workers, scheduler, s
     if any(Path(store).resolve() == p.resolve() for p in config_inputs(config, cfg)):
         raise ConfigError("--store", store, "is an input of this command; choose another name")
     if "random" in cfg:
-        from .inputs.bed import StiffnessSpec, describe_spec
+        from .config.spec import random_spec
+        from .inputs.bed import describe_spec
 
-        rnd = cfg["random"]
-        bed = {k: v for k, v in rnd.items() if k != "pad"}
-        if bed:
-            click.echo(describe_spec(StiffnessSpec.from_dict(bed)))
-        if rnd.get("pad"):
-            click.echo(describe_spec(StiffnessSpec.from_dict(rnd["pad"]), "pad stiffness"))
+        rnd = random_spec(cfg)
+        if rnd.bed is not None:
+            click.echo(describe_spec(rnd.bed))
+        if rnd.pad is not None:
+            click.echo(describe_spec(rnd.pad, "pad stiffness"))
     if precision is not None:
         meta = run_precision(cfg, store, precision, max_samples, executor=executor, workers=workers, scheduler=scheduler,
                              seed=seed, chunk_size=chunk_size, resume=resume, force=force, progress=not no_progress)
@@ -367,6 +367,10 @@ def study(study_file, store, n, precision, max_samples, executor, workers, sched
 
     check_study_mode(n, precision, max_samples, store)
     st = load_study(study_file)
+    from .config.track import require_double_beam
+
+    for _, _, cell in st.cells():  # before any store is written
+        require_double_beam(cell, "a study")
     if Path(study_file).exists() and Path(store).resolve() == Path(study_file).resolve():
         raise ConfigError("--store", store, "is an input of this command (the study file); choose another name")
     if precision is not None:

@@ -50,7 +50,7 @@ def _rows(schema: dict, prefix: str):
 RANDOM = """
 ## `[random]` — random track-bed stiffness k2 (Monte Carlo runs)
 
-Validated by `slabtrack.inputs.bed.StiffnessSpec.from_dict`. Absent: the bed is deterministic. A `[random]`
+Validated by `slabtrack.inputs.bed.StiffnessSpec.from_dict` when the configuration is loaded (typed as `slabtrack.config.spec.RandomSpec`). Absent: the bed is deterministic. A `[random]`
 table with nothing but `[random.pad]` keeps the bed deterministic too (`track.bed.stiffness`).
 `slabtrack mc` and `slabtrack study` need `[random]`, `[random.pad]` or a random `[irregularity]`
 spectrum (`slabtrack config --preset paper-mc` prints a config with `[random]`).
@@ -70,13 +70,13 @@ spectrum (`slabtrack config --preset paper-mc` prints a config with `[random]`).
 | `random.sampling` | — | `'mc'` | `mc`, `lhs`, `sobol` | plain Monte Carlo; Latin hypercube and scrambled Sobol for the `variable` model |
 | `random.conditioning_file` | — | — | CSV `x [m], <name> [unit]`, relative to the config file; `model = "field"` | measured points (track stiffness or bed modulus) on which the field is conditioned: every realisation honours them, the field varies elsewhere (docs/bed-from-measurements.md); at most one point per element |
 | `random.measurement_noise` | 1 | 0 | 0 ≤ r ≤ 1; only with `conditioning_file` | relative standard deviation of the measured k2 values |
-| `random.pad.*` | | | | the same keys for a random rail-pad stiffness k1; defaults: `fixed_mean` with mean = `track.pad.stiffness` |
+| `random.pad.*` | | | | the same keys for a random rail-pad stiffness k1; defaults: `fixed_mean` with mean = `track.pad.stiffness`. With discrete fastenings (`[track.fastening]`, and every `track.type` preset) the values are **per rail seat**: `sd`, `mean` and `floor` in N/m, mean default `track.fastening.stiffness`, one value per seat (`iid`: independent seats; `field`: the field averaged over each seat's cell of one spacing) |
 """
 
 IRREGULARITY = r"""
 ## `[irregularity]` — vertical rail irregularity η(x)
 
-Validated by `slabtrack.inputs.irregularity.IrregularitySpec.from_dict`; η is positive for a dip and
+Validated by `slabtrack.inputs.irregularity.IrregularitySpec.from_dict` when the configuration is loaded; η is positive for a dip and
 enters the contact as δ = z_wheel − w_rail(x) − η(x). All components add up.
 
 | key | unit | default | constraint | meaning |
@@ -134,6 +134,13 @@ def config_reference() -> str:
         "the passage), which keeps its memory within a workstation's.",
         "An unknown key or table is an error (with the closest known name); a study file",
         "(`[study]` table) is run by `slabtrack study`, not by `run` or `mc`.",
+        "",
+        "`[track]` is built from components (docs/track-types.md §8): `track.type` picks the paper's double",
+        "beam or a slab-track preset (each of its keys can be overridden); `[track.fastening]` (discrete rail",
+        "seats) replaces `[track.pad]`; `[track.base]` with `[track.slab_base]` adds a third beam on the bed;",
+        "`segment_length` cuts the slab or base into segments. Keys a track does not use are absent from the",
+        "resolved configuration (so a configuration without them keeps its store hash) and an error when given.",
+        "The resolved configuration is typed once (`slabtrack.config.spec.run_spec`, frozen dataclasses).",
         "",
         "| key | unit (SI) | default | constraint | meaning |",
         "| --- | --- | --- | --- | --- |",

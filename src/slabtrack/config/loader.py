@@ -169,7 +169,8 @@ PASS_THROUGH = ("random", "irregularity")
 #: Tables of track components that only a track which has them holds (config/track.py).
 OPTIONAL_TABLES = ("track.fastening", "track.slab_base", "track.base")
 
-PRESET_NAMES = ("paper", "paper-mc", "verification", "paper-table3", "paper-table3-fixed-mean", "paper-table3-field")
+PRESET_NAMES = ("paper", "paper-mc", "verification", "paper-table3", "paper-table3-fixed-mean", "paper-table3-field",
+                "rheda2000")
 #: Presets that are study files (``slabtrack study``), not configurations.
 STUDY_PRESET_NAMES = ("paper-table3", "paper-table3-fixed-mean", "paper-table3-field")
 

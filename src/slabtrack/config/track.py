@@ -422,7 +422,7 @@ def require_double_beam(cfg: dict, what: str = "a time-stepping run") -> None:
                        ("track.rail.model", tr["rail"].get("model")),
                        ("track.slab.segment_length", tr["slab"].get("segment_length"))):
         if value is not None:
-            raise ConfigError(key, value, f"{what} runs the double beam only so far (rail on a continuous pad layer on one "
-                              "continuous slab on the bed); this track is assembled (slabtrack.config.track.track_stack) "
-                              "and solved statically, not yet in time")
+            raise ConfigError(key, value, f"the time-stepping solver of {what} runs only the double beam so far (rail on "
+                              "a continuous pad layer on one continuous slab on the bed); this track is assembled "
+                              "(slabtrack.config.track.track_stack) and solved statically, not yet in time")
     raise AssertionError("unreachable")  # pragma: no cover

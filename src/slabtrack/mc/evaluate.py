@@ -106,7 +106,9 @@ def is_random(cfg: dict) -> bool:
 
 
 def require_random(cfg: dict, name: str = "config") -> None:
-    """Refuse a Monte Carlo run of a configuration with nothing random (N identical samples)."""
+    """Refuse a Monte Carlo run of a configuration with nothing random (N identical samples), or
+    of a track the time-stepping solver does not run yet (before any store is written)."""
+    require_double_beam(cfg, "a Monte Carlo run")
     if not is_random(cfg):
         raise ConfigError("config", name, "has nothing random, so every Monte Carlo sample would be the same: add a "
                           "[random] table (random bed stiffness), a [random.pad] table (random rail pads) or a random "
