@@ -286,3 +286,17 @@ def test_bad_track_input_exits_2_from_the_cli(tmp_path, table, key):
     res = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "o.nc")])
     assert res.exit_code == 2 and res.output.startswith(f"error: {key}") and "Traceback" not in res.output
     assert res.output.count("\n") == 1
+
+
+def test_the_example_configs_of_track_types_section_8_load_and_assemble():
+    import re
+    import tomllib
+
+    text = (Path(__file__).parents[1] / "docs" / "track-types.md").read_text()
+    section = text[text.index("## 8. Configuring a track"):text.index("## References")]
+    blocks = re.findall(r"```toml\n(.*?)```", section, flags=re.S)
+    assert len(blocks) == 4
+    for block in blocks:
+        cfg = load_config(tomllib.loads(block))
+        model = _build(cfg)
+        assert static_deflection(model, [(0, 0.0, 76e3)])[0] > 0

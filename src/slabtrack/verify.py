@@ -105,8 +105,14 @@ def _row(case, quantity, unit, fe, ref, tol, settings, *, rel_error=None) -> dic
 
 def beam_from_config(cfg) -> analytical.DoubleBeam:
     """The infinite double beam with the (resolved) configuration's uniform track properties."""
+    from .base.errors import ConfigError
+    from .config.track import is_double_beam
+
     cfg = load_config(cfg)
     tr = cfg["track"]
+    if not is_double_beam(cfg):
+        raise ConfigError("track", tr.get("type", "components"), "the analytical reference is the infinite double beam "
+                          "(continuous pad and bed, Euler–Bernoulli, no joints, no base layer); this track is not one")
     EI2, m2 = slab_properties(cfg)
     k2 = np.asarray(tr["bed"]["stiffness"], dtype=float)
     if k2.ndim and np.ptp(k2) > 0:
