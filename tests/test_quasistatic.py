@@ -72,3 +72,84 @@ def test_evaluate_returns_companion_and_companion_only_worker_matches():
     for k in ("obs_rail_displacement", "obs_slab_moment"):
         np.testing.assert_array_equal(only.summaries[QS_PREFIX + k][:2], full.summaries[QS_PREFIX + k][1:])
         assert only.summaries[QS_PREFIX + k][2] != only.summaries[QS_PREFIX + k][1]
+
+
+def _stack_cases():
+    from slabtrack.trackstack import Beam, Connection, TrackStack
+
+    rail = Beam("rail", 6.65e6, 60.34)
+    slab = Beam("slab", 98.4e6, 2625.0)
+    base = Beam("base", 60.0e6, 2100.0, shear_stiffness=3e9)
+    seg = Beam("slab", 233.3e6, 3500.0, segment_length=6.0, joint_offset=-2.0, dowel_stiffness=1e8)
+    return {
+        "paper two-beam": TrackStack((rail, Beam("slab", 233.3e6, 3500.0)), (Connection(4e7, 6e3), Connection(1e8, 4e4))),
+        "three layers, discrete fastenings": TrackStack((rail, slab, base), (Connection(2.4e7, 1e3, spacing=0.6, offset=-2.0),
+                                                                              Connection(6e8), Connection(1e8))),
+        "segmented slab, Timoshenko base": TrackStack((rail, seg, base), (Connection(4e7), Connection(5e8), Connection(1e8))),
+    }
+
+
+@pytest.mark.parametrize("case", list(_stack_cases()))
+def test_layer_maps_reproduce_the_track_assembly(case):
+    """K = K_fixed + bed map · k2 + pad map · k1 equals trackstack.build_stack's K of the same
+    moduli (to round-off) for stacks beyond the paper's: the companion's K is the track's."""
+    import dataclasses
+
+    from slabtrack.quasistatic import layer_maps
+    from slabtrack.trackstack import build_stack
+
+    stack = _stack_cases()[case]
+    n_el, h = 48, 0.3
+    maps = layer_maps(stack, -2.0, h, n_el)
+    rng = np.random.default_rng(1)
+    k = [1e8 * np.exp(0.4 * rng.standard_normal(n)) for n in maps.sizes]  # bed (last layer), pad (first)
+    cons = list(stack.connections)
+    cons[-1] = dataclasses.replace(cons[-1], stiffness=k[0])
+    cons[0] = dataclasses.replace(cons[0], stiffness=k[1])
+    ref = build_stack(dataclasses.replace(stack, connections=tuple(cons)), -2.0, h, n_el)
+    assert maps.half_band == ref.half_band
+    ab_ref = np.zeros_like(maps.K_fixed)
+    for d in range(ref.half_band + 1):
+        ab_ref[d, : ref.n_dof - d] = ref.K[d:, ref.half_band - d]
+    got = maps.lower(*k)
+    np.testing.assert_allclose(got, ab_ref, rtol=0, atol=1e-13 * np.abs(ab_ref).max())
+    # and the moduli matter: the bed map alone changes K where the bed is
+    assert np.abs(maps.lower(2 * k[0], k[1]) - got).max() > 1e-3 * np.abs(maps.lower(k[0], 0 * k[1]) - maps.K_fixed).max()
+
+
+def _exhaustive_cases():
+    base = {"distribution": "normal", "parameterisation": "paper", "sd": 1.005e7}
+    return {
+        "iid": {"random": dict(base, model="iid", cov=0.5)},
+        "field": {"random": dict(base, model="field", cov=0.3, covariance="exponential", correlation_length=5.0)},
+        "random pad": {"random": dict(base, model="iid", cov=0.3,
+                                      pad={"model": "iid", "mean": 4e7, "cov": 0.3, "parameterisation": "fixed_mean"})},
+    }
+
+
+@pytest.mark.parametrize("case", list(_exhaustive_cases()))
+def test_zone_maxima_equal_the_exhaustive_maxima(case):
+    """The ranked zone maxima are the maxima of every zone node's influence line at every
+    candidate position (paper mesh and vehicle), to round-off, for an iid bed, a correlated
+    field and a random pad; the observation maxima are the brute-force static solutions'."""
+    from slabtrack.mc.evaluate import prepare
+
+    real = prepare(_exhaustive_cases()[case], 1000, 7)
+    comp = real.companion()
+    idx = range(6)
+    kb = np.stack([real.inputs(i)[0] for i in idx])
+    kp = None if real.pad is None else np.stack([real.inputs(i)[1] for i in idx])
+    got = comp.evaluate(kb, kp)
+    for s in range(kb.shape[0]):
+        one_pad = None if kp is None else kp[s:s + 1]
+        ref = comp.zone_maxima_exhaustive(kb[s:s + 1], one_pad).max(axis=1)
+        for name, (kind, q) in COMPANION_OF.items():
+            if kind == "max":
+                assert got[name][s] == pytest.approx(ref[q], rel=1e-12, abs=0), name
+        # observation point: one LAPACK solve per candidate position (independent of the companion's algebra)
+        cb = _factor(_stiffness(real.model, kb[s], real.model.props.k_pad if kp is None else kp[s]))
+        U = sla.cho_solve_banded((cb, True), comp.A.toarray().T)
+        obs = comp.C_obs[:, :4].T @ U
+        for name, (kind, q) in COMPANION_OF.items():
+            if kind == "obs":
+                assert got[name][s] == pytest.approx(obs[q].max(), rel=1e-9), name

@@ -10,16 +10,25 @@ multi-fidelity estimators (:mod:`slabtrack.mfstats`, docs/theory.md §13).
 
 Method (docs/theory.md §13.1):
 
-* K is symmetric positive definite and banded: one banded Cholesky factorisation per
-  realisation (compiled, :func:`_band_cholesky`), many right-hand sides per solve.
+* K is the track's own stiffness matrix: the assembly of :func:`slabtrack.trackstack.build_stack`
+  (band width from its DOF numbering), written as ``K = K_fixed + Σ_e k2_e B_e + Σ_e k1_e P_e``
+  (the layers are linear in their moduli; :func:`layer_maps`). It is symmetric positive definite
+  and banded: one banded Cholesky factorisation per realisation, many right-hand sides per
+  solve, all of a batch of realisations in one compiled call (:func:`_evaluate_batch`).
 * Observation points: one *influence line* per quantity, ``g = K⁻¹ c`` with ``c`` the output
   operator of the dynamic kernel (:func:`slabtrack.solver._point_operator`: w from the Hermite
   shape functions, M = −EI w'' averaged over the two elements at a node). The response to the
   vehicle at leading-wheel position p is ``Σ_j P_j N(ξ_j(p)) · g[dofs of element e_j(p)]``,
   exact for any p (Maxwell–Betti), evaluated at every candidate position.
 * Zone maxima (over the nodes of the measured zone and over the passage): vehicle fields
-  ``K⁻¹ F(p)`` on a coarse grid of positions rank the nodes; at the best few nodes per
-  quantity the exact influence lines are evaluated at every candidate position.
+  ``K⁻¹ F(p)`` on a coarse grid of positions (every ``_COARSE_SPACING`` elements) rank the
+  nodes *within each alignment class* (node index modulo ``_COARSE_SPACING``: the nodes of one
+  class stand in the same relation to the wheels of the grid); the exact influence lines of the
+  ``_N_FIRST`` best nodes of every class and quantity are evaluated at every candidate
+  position, then further nodes in batches while a node's coarse maximum (a lower bound of its
+  exact one) exceeds the best exact value. The result equals the exhaustive maximum (every zone
+  node's influence line at every position) wherever the best node is among the evaluated ones:
+  so in 2 398 of 2 400 realisations checked (docs/theory.md §13.1; tests/test_quasistatic.py).
 * Candidate positions: every position at which some wheel is on a node or at a quarter of an
   element (the kinks of the moment influence lines are at the nodes), plus the ends of the
   passage. The dynamic kernel samples the same interval every ``v dt``.
@@ -30,15 +39,17 @@ configuration whose only random input is the irregularity has a constant compani
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
 from . import fem
 from .errors import SimulationError
-from .track import HALF_BAND, assemble, TrackProperties
+from .trackstack import Beam, Connection, TrackStack, build_stack
 
-__all__ = ["Companion", "COMPANION_OF", "companion_summaries", "QS_PREFIX"]
+__all__ = ["Companion", "COMPANION_OF", "companion_summaries", "QS_PREFIX", "layer_maps", "LayerMaps"]
 
 #: Prefix of the companion summaries in a Monte Carlo store (``qs_obs_rail_displacement``, …).
 QS_PREFIX = "qs_"
@@ -55,8 +66,156 @@ COMPANION_OF = {
 # envelope costs one solve per position.
 
 _COARSE_SPACING = 2  # elements between the leading-wheel positions of the zone ranking
-_N_CANDIDATES = 5    # nodes per zone quantity whose influence lines are evaluated exactly
+#: nodes per alignment class whose influence lines are evaluated first, per zone quantity
+#: (rail w, slab w, rail M, slab M): the sharply peaked rail moment needs the most
+_N_FIRST = (12, 4, 24, 8)
+_N_BATCH = 4        # then nodes per alignment class and zone quantity whose influence lines are evaluated at a time
+#: factor on the largest gap (exact − coarse maximum) seen in a class, in the stopping rule; at 0
+#: a further batch is evaluated while some node's coarse maximum (a lower bound of its exact
+#: maximum) exceeds the best exact value found (2.0 costs 2.7× and changed nothing in 2 400
+#: realisations)
+_GAP_SAFETY = 0.0
 
+#: Index of the connection whose modulus is the random bed (k2): the lowest, to the ground.
+BED_CONNECTION = -1
+#: Index of the connection whose modulus is the random pad (k1): the one under the rail.
+PAD_CONNECTION = 0
+
+_PROBE_SCALE = 2.0 ** -900  # beams scaled by this (a power of 2: exact) leave a layer's pattern alone
+
+
+# ---------------------------------------------------------------------------------------
+# the track's stiffness as a linear map of the layer moduli
+# ---------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class LayerMaps:
+    """``K = K_fixed + Σ_i k_i B_i`` for the random layers of a track stack (lower band storage).
+
+    Attributes
+    ----------
+    half_band : int
+        Half-bandwidth of K (from the stack's DOF numbering).
+    K_fixed : ndarray (half_band + 1, n_dof)
+        K with the random layers' moduli zero (beams, joints, the other layers), LAPACK lower
+        band storage ``ab[d, j] = K[j + d, j]``.
+    maps : tuple of (d, j, item, value) arrays
+        Per random layer: band entry ``(d, j)`` receives ``value · k[item]`` (``item`` the
+        element of a continuous layer, the support of a discrete one).
+    sizes : tuple of int
+        Number of moduli of each random layer (elements or supports).
+    """
+
+    half_band: int
+    K_fixed: np.ndarray
+    maps: tuple
+    sizes: tuple
+
+    def lower(self, *moduli) -> np.ndarray:
+        """K (half_band + 1, n_dof) for one modulus array per random layer (N/m², or N/m per support)."""
+        ab = self.K_fixed.copy()
+        for (d, j, item, val), k in zip(self.maps, moduli):
+            np.add.at(ab, (d, j), np.asarray(k, float)[item] * val)
+        return ab
+
+
+def _lower_band(model) -> np.ndarray:
+    hb, n = model.half_band, model.n_dof
+    ab = np.zeros((hb + 1, n))
+    for d in range(hb + 1):
+        ab[d, : n - d] = model.K[d:, hb - d]
+    return ab
+
+
+def _item_dofs(sm, ci: int) -> np.ndarray:
+    """DOFs (n_items, m) that connection ``ci`` of the assembled stack ``sm`` couples, per item."""
+    nb = len(sm.stack.beams)
+    beams = [ci] + ([ci + 1] if ci + 1 < nb else [])
+    if sm.stack.connections[ci].discrete:
+        nodes = sm.supports[ci]
+        return np.stack([sm.dofs[b, nodes, 0, 0] for b in beams], axis=1)
+    el = np.arange(sm.nodes.size - 1)
+    return np.concatenate([np.concatenate([sm.dofs[b, el, 1], sm.dofs[b, el + 1, 0]], axis=1) for b in beams], axis=1)
+
+
+def layer_maps(stack: TrackStack, x_left: float, element_length: float, n_elements: int,
+               random_layers=(BED_CONNECTION, PAD_CONNECTION)) -> LayerMaps:
+    """The stiffness of ``stack`` as a linear map of the moduli of its ``random_layers``.
+
+    Built from :func:`slabtrack.trackstack.build_stack` itself: ``K_fixed`` is the stack with
+    those layers' moduli set to 0; each layer's map is read off two probe assemblies (moduli 1
+    on the even, then the odd items, 0 elsewhere, the beams scaled by 2⁻⁹⁰⁰ so that they leave
+    the layer's entries exact), as items of one parity share no DOF. So K of any realisation
+    is that of ``build_stack`` up to round-off, for any stack the assembly supports (three
+    layers, discrete supports, joints, Timoshenko beams).
+
+    Parameters
+    ----------
+    stack : TrackStack
+        The track (its random layers' stiffness values are ignored).
+    x_left, element_length : float
+        Mesh start and element size (m).
+    n_elements : int
+    random_layers : sequence of int
+        Connection indices, in the order the moduli are given to :meth:`LayerMaps.lower`.
+    """
+    ids = [ci % len(stack.connections) for ci in random_layers]
+
+    def with_layers(cons, beams=stack.beams):
+        return build_stack(TrackStack(tuple(beams), tuple(cons)), x_left, element_length, n_elements)
+
+    zeroed = [dataclasses.replace(c, stiffness=0.0) if i in ids else c for i, c in enumerate(stack.connections)]
+    fixed = with_layers(zeroed)
+    K_fixed = _lower_band(fixed)
+    t = _PROBE_SCALE
+    probe_beams = [dataclasses.replace(b, EI=b.EI * t, dowel_stiffness=b.dowel_stiffness * t,
+                                       shear_stiffness=None if b.shear_stiffness is None else b.shear_stiffness * t)
+                   for b in stack.beams]
+    maps, sizes = [], []
+    for ci in ids:
+        dofs = _item_dofs(fixed, ci)
+        n_items = dofs.shape[0]
+        parts = []
+        for parity in (0, 1):
+            unit = (np.arange(n_items) % 2 == parity).astype(float)
+            cons = [dataclasses.replace(c, stiffness=unit if i == ci else 0.0, damping=0.0)
+                    for i, c in enumerate(stack.connections)]
+            ab = _lower_band(with_layers(cons, probe_beams))
+            items = np.nonzero(unit)[0]
+            a = dofs[items][:, :, None]
+            b = dofs[items][:, None, :]
+            low = (a >= b) & np.ones((1, 1, 1), bool)
+            A, B = np.broadcast_to(a, low.shape)[low], np.broadcast_to(b, low.shape)[low]
+            it = np.broadcast_to(items[:, None, None], low.shape)[low]
+            d, j = A - B, B
+            key = np.unique(np.stack([d, j, it], axis=1), axis=0)  # an entry once per item
+            val = ab[key[:, 0], key[:, 1]]
+            keep = np.abs(val) > 1e-200  # probe beams' entries (~1e-260) are not the layer's
+            parts.append(key[keep].T.tolist() + [val[keep]])
+        d = np.concatenate([np.asarray(p[0], np.int64) for p in parts])
+        j = np.concatenate([np.asarray(p[1], np.int64) for p in parts])
+        it = np.concatenate([np.asarray(p[2], np.int64) for p in parts])
+        v = np.concatenate([p[3] for p in parts])
+        maps.append((d, j, it, v))
+        sizes.append(n_items)
+    return LayerMaps(fixed.half_band, K_fixed, tuple(maps), tuple(sizes))
+
+
+def track_stack(model) -> TrackStack:
+    """The track stack of a :class:`slabtrack.solver.Model`: its own ``stack`` if it has one,
+    else the two-beam track of :func:`slabtrack.track.assemble` (rail and slab, continuous pad
+    and bed)."""
+    stack = getattr(model, "stack", None)
+    if stack is not None:
+        return stack
+    p = model.props
+    return TrackStack((Beam("rail", p.rail_EI, p.rail_mass), Beam("slab", p.slab_EI, p.slab_mass)),
+                      (Connection(p.k_pad, p.c_pad), Connection(p.k_bed, p.c_bed)))
+
+
+# ---------------------------------------------------------------------------------------
+# compiled banded algebra
+# ---------------------------------------------------------------------------------------
 
 @njit(cache=True)
 def _band_cholesky(ab):
@@ -106,41 +265,168 @@ def _band_solve_many(ab, X):
 
 
 @njit(cache=True)
-def _line_max(g, pos_e, pos_N, rows):
-    """max over the positions ``rows`` of Σ_j N_j · g[4 e_j + (0, 1, 4, 5)]."""
-    vmax = -np.inf
-    nw = pos_e.shape[1]
-    for r in rows:
-        acc = 0.0
+def _solve_sparse_cols(ab, X, start, lo):
+    """``L Lᵀ X = X`` in place for right-hand sides whose rows above ``start[r]`` are zero
+    (``start`` non-decreasing), the result needed in rows ``>= lo`` only (rows below ``lo`` are
+    left unfinished). Same arithmetic as :func:`_band_solve_many` on the rows it touches."""
+    kd = ab.shape[0] - 1
+    n, R = X.shape
+    nact = 0
+    for j in range(n):
+        while nact < R and start[nact] <= j:
+            nact += 1
+        if nact == 0:
+            continue
+        for k in range(1, min(kd, j) + 1):
+            c = ab[k, j - k]
+            for r in range(nact):
+                X[j, r] -= c * X[j - k, r]
+        inv = 1.0 / ab[0, j]
+        for r in range(nact):
+            X[j, r] *= inv
+    for j in range(n - 1, lo - 1, -1):
+        for k in range(1, min(kd, n - 1 - j) + 1):
+            c = ab[k, j]
+            for r in range(R):
+                X[j, r] -= c * X[j + k, r]
+        inv = 1.0 / ab[0, j]
+        for r in range(R):
+            X[j, r] *= inv
+
+
+@njit(cache=True)
+def _lines_max(G, pos_dofs, pos_N):
+    """max over the positions p of ``Σ_j Σ_i pos_N[p, j, i] · G[pos_dofs[p, j, i], r]`` for every
+    column r of G (n, R): the vehicle on the influence lines G. Returns (R,)."""
+    npos, nw, m = pos_N.shape
+    R = G.shape[1]
+    vmax = np.full(R, -np.inf)
+    acc = np.empty(R)
+    for p in range(npos):
+        acc[:] = 0.0
         for j in range(nw):
-            b = 4 * pos_e[r, j]
-            acc += (pos_N[r, j, 0] * g[b] + pos_N[r, j, 1] * g[b + 1]
-                    + pos_N[r, j, 2] * g[b + 4] + pos_N[r, j, 3] * g[b + 5])
-        vmax = max(vmax, acc)
+            for i in range(m):
+                c = pos_N[p, j, i]
+                d = pos_dofs[p, j, i]
+                for r in range(R):
+                    acc[r] += c * G[d, r]
+        for r in range(R):
+            if acc[r] > vmax[r]:
+                vmax[r] = acc[r]
     return vmax
 
 
-def _lower_pattern(mesh, pad: bool) -> sp.csr_matrix:
-    """Sparse map from per-element modulus (n_el,) to LAPACK lower band storage (8·n_dof,)
-    of the pad layer (``pad``) or the bed layer."""
-    n_el, h, n = mesh.n_elements, mesh.element_length, mesh.n_dof
-    unit = fem.winkler_layer(1.0, h)
-    e = np.arange(n_el)[:, None]
-    rail = 4 * e + np.array([0, 1, 4, 5])
-    slab = 4 * e + np.array([2, 3, 6, 7])
-    pairs = [(rail, rail, 1.0), (slab, slab, 1.0), (rail, slab, -1.0), (slab, rail, -1.0)] if pad else [(slab, slab, 1.0)]
-    rows, cols, vals = [], [], []
-    for r_, c_, sgn in pairs:
-        R = np.broadcast_to(r_[:, :, None], (n_el, 4, 4))
-        C = np.broadcast_to(c_[:, None, :], (n_el, 4, 4))
-        V = np.broadcast_to(sgn * unit, (n_el, 4, 4))
-        E = np.broadcast_to(e[:, :, None], (n_el, 4, 4))
-        low = R >= C
-        rows.append(((R - C) * n + C)[low])
-        cols.append(E[low])
-        vals.append(V[low])
-    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                         shape=((HALF_BAND + 1) * n, n_el))
+@njit(cache=True)
+def _sorted_columns(rows, Z_ptr, Z_idx, Z_val, n):
+    """Dense right-hand sides (n, len(rows)) of the operator rows ``rows`` of Z (CSR), ordered by
+    their first DOF; returns (X, start, order) with ``X[:, c]`` = row ``rows[order[c]]``."""
+    R = rows.size
+    first = np.empty(R, np.int64)
+    for c in range(R):
+        first[c] = Z_idx[Z_ptr[rows[c]]:Z_ptr[rows[c] + 1]].min()
+    order = np.argsort(first, kind="mergesort")
+    X = np.zeros((n, R))
+    for c in range(R):
+        row = rows[order[c]]
+        for t in range(Z_ptr[row], Z_ptr[row + 1]):
+            X[Z_idx[t], c] += Z_val[t]
+    return X, first[order], order
+
+
+@njit(cache=True)
+def _evaluate_batch(kbed, kpad, K0, bed_d, bed_j, bed_e, bed_v, pad_d, pad_j, pad_e, pad_v,
+                    O_ptr, O_idx, O_val, pos_dofs, pos_N, load_lo,
+                    zone, A_coarse, coarse_start, zone_lo, Z_ptr, Z_idx, Z_val, n_quant, nz, node_class,
+                    n_class, n_first, n_batch, gap_safety, out, ok):
+    """Companion summaries of the S realisations (kbed, kpad) (S, n_items) into ``out`` (S, 2 n_quant):
+    the observation maxima, then (``zone``) the zone maxima; ``ok[s]`` False where K is not
+    positive definite (``out`` row left as it was)."""
+    S = kbed.shape[0]
+    n = K0.shape[1]
+    obs_rows = np.arange(n_quant)
+    for s in range(S):
+        ab = K0.copy()
+        for t in range(bed_d.size):
+            ab[bed_d[t], bed_j[t]] += kbed[s, bed_e[t]] * bed_v[t]
+        for t in range(pad_d.size):
+            ab[pad_d[t], pad_j[t]] += kpad[s, pad_e[t]] * pad_v[t]
+        if not _band_cholesky(ab):
+            ok[s] = False
+            continue
+        G, start, order = _sorted_columns(obs_rows, O_ptr, O_idx, O_val, n)
+        _solve_sparse_cols(ab, G, start, load_lo)
+        vm = _lines_max(G, pos_dofs, pos_N)
+        for c in range(n_quant):
+            out[s, order[c]] = vm[c]
+        if not zone:
+            continue
+        U = A_coarse.copy()
+        _solve_sparse_cols(ab, U, coarse_start, zone_lo)
+        R = U.shape[1]
+        nrow = n_quant * nz
+        rank = np.empty(nrow)
+        acc = np.empty(R)
+        for row in range(nrow):  # the zone quantities at the coarse positions, max over them
+            acc[:] = 0.0
+            for t in range(Z_ptr[row], Z_ptr[row + 1]):
+                c = Z_val[t]
+                d = Z_idx[t]
+                for r in range(R):
+                    acc[r] += c * U[d, r]
+            rank[row] = acc.max()
+        # per quantity and alignment class, the nodes in the order of their coarse maxima;
+        # exact influence lines in batches until the next node's coarse maximum plus
+        # _GAP_SAFETY × the largest gap (exact − coarse) seen in its class is below the best
+        # exact value of the quantity
+        members = np.empty((n_class, nz), np.int64)
+        n_mem = np.zeros(n_class, np.int64)
+        for kz in range(nz):
+            cl = node_class[kz]
+            members[cl, n_mem[cl]] = kz
+            n_mem[cl] += 1
+        order_k = np.zeros((n_quant, n_class, nz), np.int64)
+        for q in range(n_quant):
+            for cl in range(n_class):
+                m = n_mem[cl]
+                o = np.argsort(-rank[q * nz + members[cl, :m]], kind="mergesort")
+                for i in range(m):
+                    order_k[q, cl, i] = members[cl, o[i]]
+        done = np.zeros((n_quant, n_class), np.int64)
+        gap = np.zeros((n_quant, n_class))
+        best = np.full(n_quant, -np.inf)
+        cand = np.empty(n_class * max(n_first.sum(), n_quant * n_batch), np.int64)
+        which = np.empty((cand.size, 2), np.int64)
+        while True:
+            nc = 0
+            for q in range(n_quant):
+                for cl in range(n_class):
+                    i0 = done[q, cl]
+                    if i0 >= n_mem[cl]:
+                        continue
+                    if i0 > 0 and rank[q * nz + order_k[q, cl, i0]] + gap_safety * gap[q, cl] < best[q]:
+                        continue
+                    i1 = min(i0 + (n_first[q] if i0 == 0 else n_batch), n_mem[cl])
+                    for i in range(i0, i1):
+                        cand[nc] = q * nz + order_k[q, cl, i]
+                        which[nc, 0] = q
+                        which[nc, 1] = cl
+                        nc += 1
+                    done[q, cl] = i1
+            if nc == 0:
+                break
+            Gc, start_c, order_c = _sorted_columns(cand[:nc], Z_ptr, Z_idx, Z_val, n)
+            _solve_sparse_cols(ab, Gc, start_c, load_lo)
+            vc = _lines_max(Gc, pos_dofs, pos_N)
+            for c in range(nc):
+                t = order_c[c]
+                q, cl = which[t, 0], which[t, 1]
+                if vc[c] > best[q]:
+                    best[q] = vc[c]
+                g = vc[c] - rank[cand[t]]
+                if g > gap[q, cl]:
+                    gap[q, cl] = g
+        for q in range(n_quant):
+            out[s, n_quant + q] = best[q]
 
 
 def _node_moment_operator(mesh, node: int, beam: int, EI: float) -> tuple[np.ndarray, np.ndarray]:
@@ -157,21 +443,35 @@ def _node_moment_operator(mesh, node: int, beam: int, EI: float) -> tuple[np.nda
             -EI * np.array([6.0, -12.0, 6.0, 2.0 * h, -2.0 * h]) / (2.0 * h * h))
 
 
+def _csr(M: sp.csr_matrix):
+    M = sp.csr_matrix(M)
+    M.sum_duplicates()
+    return (np.ascontiguousarray(M.indptr, np.int64), np.ascontiguousarray(M.indices, np.int64),
+            np.ascontiguousarray(M.data, float))
+
+
 class Companion:
     """Quasi-static companion of a :class:`slabtrack.solver.Model` (realisation-independent parts).
 
     Parameters
     ----------
     model : slabtrack.solver.Model
-        The dynamic model; its mesh, layers, observation points, measured zone, wheel
-        offsets, static wheel loads and passage (``x0``, ``speed``, ``dt``, ``n_steps``).
+        The dynamic model; its track stack (:func:`track_stack`), mesh, observation points,
+        measured zone, wheel offsets, static wheel loads and passage (``x0``, ``speed``,
+        ``dt``, ``n_steps``).
     """
 
     def __init__(self, model):
         self.model = model
         mesh = model.mesh
-        h, n = mesh.element_length, mesh.n_dof
+        h = mesh.element_length
+        # the track's own stiffness: K_fixed + bed map · k2 + pad map · k1 (trackstack.build_stack)
+        self.stack = track_stack(model)
+        self.layers = layer_maps(self.stack, mesh.x_left, h, mesh.n_elements, (BED_CONNECTION, PAD_CONNECTION))
+        self.half_band = self.layers.half_band
+        n = self.layers.K_fixed.shape[1]
         self.n = n
+        sm_dofs = build_stack(self.stack, mesh.x_left, h, mesh.n_elements).dofs
         self.loads = np.asarray(model.static_wheel_loads, dtype=float)
         rel = model.x0 - model.x0[0]
         self.rel = rel
@@ -187,35 +487,33 @@ class Companion:
         pos = np.unique(np.round(pos, 9))
         self.positions = pos  # leading-wheel positions (n_pos,), m
         npos, nw = pos.size, rel.size
+        rail = self.stack.beams[0]
+        phi = 0.0 if rail.shear_stiffness is None else 12.0 * rail.EI / (rail.shear_stiffness * h * h)
         self.pos_e = np.zeros((npos, nw), dtype=np.int64)
         self.pos_N = np.zeros((npos, nw, 4))
+        self.pos_dofs = np.zeros((npos, nw, 4), dtype=np.int64)
+        from .trackstack import timoshenko_shape_functions
+
         for j in range(nw):
             x = pos + rel[j]
             t = (x - mesh.x_left) / h
             e = np.clip(np.floor(t), 0, mesh.n_elements - 1).astype(np.int64)
             self.pos_e[:, j] = e
-            self.pos_N[:, j] = self.loads[j] * fem.shape_functions(t - e, h)
-        # sparse load matrix A (n_pos, n_dof): row p = Σ_j P_j N(x_j(p)) on rail DOFs
-        dofs = 4 * self.pos_e[:, :, None] + np.array([0, 1, 4, 5])
-        self.A = sp.csr_matrix((self.pos_N.ravel(), (np.repeat(np.arange(npos), nw * 4), dofs.ravel())),
+            N = fem.shape_functions(t - e, h) if phi == 0.0 else timoshenko_shape_functions(t - e, h, phi)
+            self.pos_N[:, j] = self.loads[j] * N
+            self.pos_dofs[:, j] = np.concatenate([sm_dofs[0, e, 1], sm_dofs[0, e + 1, 0]], axis=1)
+        # sparse load matrix A (n_pos, n_dof): row p = Σ_j P_j N(x_j(p)) on the rail's DOFs
+        self.A = sp.csr_matrix((self.pos_N.ravel(), (np.repeat(np.arange(npos), nw * 4), self.pos_dofs.ravel())),
                                shape=(npos, n))
         step = _COARSE_SPACING * h
         coarse = np.arange(p_lo, p_hi + 1e-9, step)
         self.coarse_rows = np.unique(np.searchsorted(pos, coarse - 1e-9).clip(0, npos - 1))
-        self.A_coarse_T = np.ascontiguousarray(self.A[self.coarse_rows].toarray().T)
-        # stiffness pieces in LAPACK lower storage: fixed beams + pad pattern k1 + bed pattern k2
-        # (the beams' part: K of unit layers minus the unit-layer patterns)
-        self.pad_map = _lower_pattern(mesh, pad=True)
-        self.bed_map = _lower_pattern(mesh, pad=False)
-        ones = np.ones(mesh.n_elements)
-        props = TrackProperties(model.props.rail_EI, model.props.rail_mass, model.props.slab_EI,
-                                model.props.slab_mass, ones, 0.0, ones, 0.0)
-        K1 = assemble(mesh, props)[2]
-        self.K0_low = np.zeros((HALF_BAND + 1, n))
-        for d in range(HALF_BAND + 1):
-            self.K0_low[d, : n - d] = K1[d:, HALF_BAND - d]
-        self.K0_low -= (self.pad_map @ ones + self.bed_map @ ones).reshape(HALF_BAND + 1, n)
-        # observation operators (same as the dynamic kernel's)
+        A_c = self.A[self.coarse_rows].toarray().T  # (n, R): columns in position order
+        first = np.array([np.nonzero(A_c[:, c])[0].min() if np.any(A_c[:, c]) else n for c in range(A_c.shape[1])])
+        order = np.argsort(first, kind="stable")
+        self.A_coarse_T = np.ascontiguousarray(A_c[:, order])
+        self.coarse_start = np.ascontiguousarray(first[order], np.int64)
+        # observation operators (same as the dynamic kernel's), first observation point
         n_obs = model.obs_x.size
         Cobs = np.zeros((n, 4 * n_obs))
         for o in range(n_obs):
@@ -223,6 +521,7 @@ class Companion:
                 np.add.at(Cobs[:, 4 * o + q], model.obs_idx[o, q], model.obs_coef[o, q])
         self.C_obs = Cobs
         self.n_obs = n_obs
+        self._obs_ops = _csr(sp.csr_matrix(Cobs[:, :4].T))
         # zone operators (4 quantities × zone nodes)
         zn = model.zone_nodes
         self.zone_nodes = zn
@@ -239,16 +538,33 @@ class Companion:
                 vals.append(cf)
         self.Z = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                                shape=(4 * zn.size, n))
-        self._all_rows = np.arange(npos, dtype=np.int64)
+        self._zone_ops = _csr(self.Z)
+        self._zone_lo = int(self.Z.indices.min())
+        self._load_lo = int(self.pos_dofs.min())
+        self.node_class = np.ascontiguousarray(np.arange(zn.size) % _COARSE_SPACING, np.int64)
 
-    def stiffness_lower(self, k_bed: np.ndarray, k_pad: np.ndarray | None) -> np.ndarray:
-        """K of S realisations in LAPACK lower band storage, shape (S, 8, n_dof)."""
+    def _moduli(self, k_bed, k_pad):
         k_bed = np.atleast_2d(np.asarray(k_bed, float))
         S = k_bed.shape[0]
-        k_pad = np.broadcast_to(self.model.props.k_pad if k_pad is None else np.asarray(k_pad, float),
-                                k_bed.shape)
-        flat = (self.bed_map @ k_bed.T + self.pad_map @ np.ascontiguousarray(k_pad).T).T
-        return flat.reshape(S, HALF_BAND + 1, self.n) + self.K0_low
+        nb, npd = self.layers.sizes
+        if k_bed.shape != (S, nb):
+            raise ValueError(f"k_bed must have shape (S, {nb}), got {k_bed.shape}")
+        k_pad = self.model.props.k_pad if k_pad is None else k_pad
+        k_pad = np.ascontiguousarray(np.broadcast_to(np.asarray(k_pad, float), (S, npd)))
+        return np.ascontiguousarray(k_bed), k_pad
+
+    def stiffness_lower(self, k_bed: np.ndarray, k_pad: np.ndarray | None) -> np.ndarray:
+        """K of S realisations in LAPACK lower band storage, shape (S, half_band + 1, n_dof)."""
+        k_bed, k_pad = self._moduli(k_bed, k_pad)
+        return np.stack([self.layers.lower(kb, kp) for kb, kp in zip(k_bed, k_pad)])
+
+    def factor(self, k_bed: np.ndarray, k_pad: np.ndarray | None = None) -> np.ndarray:
+        """Lower banded Cholesky factor (half_band + 1, n_dof) of K of one realisation (the
+        companion's own, compiled)."""
+        ab = self.stiffness_lower(k_bed, k_pad)[0]
+        if not _band_cholesky(ab):
+            raise SimulationError("track matrix is not positive definite (check stiffness values)")
+        return ab
 
     def evaluate(self, k_bed: np.ndarray, k_pad: np.ndarray | None = None, zone: bool = True) -> dict[str, np.ndarray]:
         """Quasi-static summaries of S realisations.
@@ -260,53 +576,42 @@ class Companion:
         k_pad : ndarray (S, n_el), optional
             Pad modulus per element, N/m² (default the configured constant).
         zone : bool
-            Also the zone maxima ``max_*`` (about 10× the cost of the ``obs_*``).
+            Also the zone maxima ``max_*`` (docs/performance.md for the costs).
 
         Returns
         -------
         dict of str to ndarray (S,)
             Keys of :data:`COMPANION_OF` (``obs_*`` at the first observation point), without
             the prefix, in the units of :data:`slabtrack.results.SUMMARY_UNITS` (m, N m).
-        """
-        ab_all = self.stiffness_lower(k_bed, k_pad)
-        S = ab_all.shape[0]
-        names = [k for k, (kind, _) in COMPANION_OF.items() if zone or kind == "obs"]
-        out = {k: np.full(S, np.nan) for k in names}
-        nq = self.C_obs.shape[1]
-        G = np.empty((S, self.n, nq))
-        for s in range(S):
-            ab = ab_all[s]
-            if not _band_cholesky(ab):
-                raise SimulationError("track matrix is not positive definite (check stiffness values)")
-            g = self.C_obs.copy()
-            _band_solve_many(ab, g)
-            G[s] = g
-            if zone:
-                self._zone(ab, s, out)
-        vals = self.A @ G.transpose(1, 0, 2).reshape(self.n, S * nq)  # (n_pos, S * nq)
-        vmax = vals.max(axis=0).reshape(S, nq)
-        for k, (kind, q) in COMPANION_OF.items():
-            if kind == "obs":
-                out[k] = vmax[:, q]  # first observation point
-        return out
 
-    def _zone(self, ab: np.ndarray, s: int, out: dict) -> None:
-        nz = self.zone_nodes.size
-        U = self.A_coarse_T.copy()
-        _band_solve_many(ab, U)
-        Zu = (self.Z @ U).reshape(4, nz, -1)
-        ranked = Zu.max(axis=2)
-        for k, (kind, q) in COMPANION_OF.items():
-            if kind == "obs":
-                continue
-            cand = np.argsort(ranked[q])[::-1][:_N_CANDIDATES]
-            rows = q * nz + cand
-            g = np.ascontiguousarray(self.Z[rows].toarray().T)
-            _band_solve_many(ab, g)
-            best = -np.inf
-            for c in range(cand.size):
-                best = max(best, _line_max(np.ascontiguousarray(g[:, c]), self.pos_e, self.pos_N, self._all_rows))
-            out[k][s] = best
+        Raises
+        ------
+        SimulationError
+            K of some realisation is not positive definite.
+        """
+        k_bed, k_pad = self._moduli(k_bed, k_pad)
+        S = k_bed.shape[0]
+        out = np.full((S, 8), np.nan)
+        ok = np.ones(S, dtype=np.bool_)
+        (bd, bj, be, bv), (pd, pj, pe, pv) = self.layers.maps
+        _evaluate_batch(k_bed, k_pad, self.layers.K_fixed, bd, bj, be, bv, pd, pj, pe, pv,
+                        *self._obs_ops, self.pos_dofs, self.pos_N, self._load_lo,
+                        bool(zone), self.A_coarse_T, self.coarse_start, self._zone_lo, *self._zone_ops,
+                        4, self.zone_nodes.size, self.node_class, _COARSE_SPACING,
+                        np.asarray(_N_FIRST, np.int64), _N_BATCH, _GAP_SAFETY, out, ok)
+        if not ok.all():
+            raise SimulationError("track matrix is not positive definite (check stiffness values)")
+        return {k: out[:, q + (4 if kind == "max" else 0)].copy() for k, (kind, q) in COMPANION_OF.items()
+                if zone or kind == "obs"}
+
+    def zone_maxima_exhaustive(self, k_bed: np.ndarray, k_pad: np.ndarray | None = None) -> np.ndarray:
+        """Reference for tests: (4, n_zone_nodes) maxima over every candidate position of every
+        zone node's influence line (one solve per zone quantity and node), with the
+        companion's own factor."""
+        ab = self.factor(k_bed, k_pad)
+        G = np.ascontiguousarray(self.Z.toarray().T)
+        _band_solve_many(ab, G)
+        return (self.A @ G).max(axis=0).reshape(4, self.zone_nodes.size)
 
 
 def companion_summaries(model, k_bed, k_pad=None, zone: bool = True) -> dict[str, np.ndarray]:
