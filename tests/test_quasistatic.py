@@ -10,9 +10,9 @@ import pytest
 import scipy.linalg as sla
 
 from slabtrack.mc.evaluate import evaluate, evaluate_companion
-from slabtrack.quasistatic import COMPANION_OF, QS_PREFIX, Companion
-from slabtrack.results import summaries
-from slabtrack.solver import _factor, _stiffness, build_model, run_batch
+from slabtrack.solve.quasistatic import COMPANION_OF, QS_PREFIX, Companion
+from slabtrack.solve.results import summaries
+from slabtrack.solve.solver import _factor, _stiffness, build_model, run_batch
 
 
 def _short_config(vehicle: dict, extension: float) -> dict:
@@ -75,7 +75,7 @@ def test_evaluate_returns_companion_and_companion_only_worker_matches():
 
 
 def _stack_cases():
-    from slabtrack.trackstack import Beam, Connection, TrackStack
+    from slabtrack.model.trackstack import Beam, Connection, TrackStack
 
     rail = Beam("rail", 6.65e6, 60.34)
     slab = Beam("slab", 98.4e6, 2625.0)
@@ -95,8 +95,8 @@ def test_layer_maps_reproduce_the_track_assembly(case):
     moduli (to round-off) for stacks beyond the paper's: the companion's K is the track's."""
     import dataclasses
 
-    from slabtrack.quasistatic import layer_maps
-    from slabtrack.trackstack import build_stack
+    from slabtrack.solve.quasistatic import layer_maps
+    from slabtrack.model.trackstack import build_stack
 
     stack = _stack_cases()[case]
     n_el, h = 48, 0.3
