@@ -233,7 +233,7 @@ def evaluate_companion(config: dict, indices, root_seed: int, n_samples: int, hi
     """Companion-only samples: the quasi-static summaries ``qs_*`` of the samples ``indices``.
 
     Same contract and same random inputs as :func:`evaluate` (``Realisation.inputs(index)``),
-    no time stepping. ``zone`` adds the zone maxima ``qs_max_*`` (about 10× the
+    no time stepping. ``zone`` adds the zone maxima ``qs_max_*`` (about 6× the
     cost of the observation-point summaries; docs/performance.md). ``history_indices`` is
     accepted for the runner's contract and ignored: there is no time history.
     """

@@ -28,7 +28,7 @@ Method (docs/theory.md §13.1):
   position, then further nodes in batches while a node's coarse maximum (a lower bound of its
   exact one) exceeds the best exact value. The result equals the exhaustive maximum (every zone
   node's influence line at every position) wherever the best node is among the evaluated ones:
-  so in 2 398 of 2 400 realisations checked (docs/theory.md §13.1; tests/test_quasistatic.py).
+  so in at least 2 398 of 2 400 realisations checked (docs/theory.md §13.1; tests/test_quasistatic.py).
 * Candidate positions: every position at which some wheel is on a node or at a quarter of an
   element (the kinks of the moment influence lines are at the nodes), plus the ends of the
   passage. The dynamic kernel samples the same interval every ``v dt``.
