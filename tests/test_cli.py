@@ -88,6 +88,16 @@ def test_slab_thickness_scaling_ei_cubic_mass_linear():
     assert EI == pytest.approx(233.33e6, rel=1e-4) and m == pytest.approx(1250.0)
 
 
+@pytest.mark.parametrize("key, value", [("EI", 1.0e8), ("mass", 900.0), ("reference_thickness", 0.3)])
+def test_geometric_slab_refuses_the_keys_it_does_not_use(key, value):
+    """A geometric slab computes EI and mass itself: an EI or mass given beside it would be ignored."""
+    geo = {"thickness": 0.4, "width": 1.25, "youngs_modulus": "35 GPa", "density": 2500}
+    with pytest.raises(ConfigError, match=f"track.slab.{key}.*not used by a geometric slab"):
+        load_config({"track": {"slab": {**geo, key: value}}})
+    cfg = load_config({"track": {"slab": geo}})
+    assert load_config(cfg) == cfg  # the resolved geometric slab re-resolves (its defaults are kept)
+
+
 def test_resolved_config_is_idempotent():
     cfg = load_config(None)
     assert load_config(cfg) == cfg

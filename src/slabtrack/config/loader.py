@@ -322,6 +322,13 @@ def _check_consistency(cfg: dict) -> None:
         raise ConfigError(f"track.slab.{missing[0]}", None, "geometric slab needs width, youngs_modulus and density (and thickness)")
     if all(geometric) and slab["thickness"] is None:
         raise ConfigError("track.slab.thickness", None, "geometric slab needs a thickness")
+    if all(geometric):
+        # EI and mass are not used by a geometric slab: one that differs from the schema default
+        # was given by the user (a resolved dict keeps the defaults, so re-resolving stays valid)
+        for k in ("EI", "mass", "reference_thickness"):
+            if slab[k] != SCHEMA["track"]["slab"][k].default:
+                raise ConfigError(f"track.slab.{k}", slab[k], "is not used by a geometric slab (thickness, width, youngs_modulus "
+                                  "and density give EI and mass): give one or the other, not both")
     _check_train(cfg)
     if veh["type"] == "moving_load":
         if len(veh["load_offsets"]) != len(veh["load"]):
