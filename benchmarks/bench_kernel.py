@@ -3,7 +3,9 @@
 1. Paper case (configuration defaults: ICE3 10-DOF vehicle, 80 km/h, 50 m zone, h = 0.25 m,
    dt = 1e-4 s), ``run_batch(record=False)``: one realisation (one-realisation kernel) and four
    (lane kernel), today's kernels against those of commit 5bb83c2 loaded in the same process
-   from git (a temporary package ``slabtrack._old_solve``), interleaved, best of ``--repeats``;
+   from git (a temporary package ``slabtrack._old_solve``), interleaved over ``--rounds`` rounds (default 12): best
+   of the rounds, and the median of the per-round ratios new/old with its 95 % bootstrap
+   interval (the load of the shared machine changes between rounds, not within a pair);
    plus the paper track through the general paths (band-row right-hand side, runtime-loop solve)
    to show what the two specialisations buy.
 2. Track types (``model.track_presets``: paper, Rheda 2000, CRTS II, CRTS III; discrete
@@ -11,6 +13,7 @@
    rail-seat spacing (and the joints): seconds per passage and µs per step of one realisation.
 
     .venv/bin/python benchmarks/bench_kernel.py --repeats 3     # writes benchmarks/results/kernel.json
+    .venv/bin/python benchmarks/bench_kernel.py --rounds 30 --no-track-types   # the paper case only
 """
 
 from __future__ import annotations
@@ -86,15 +89,31 @@ def paper_vs_old(repeats: int) -> dict:
         f()
     a, b = solver.run_batch(new_m, k, record=False), old.run_batch(old_m, k, record=False)
     same = bool(np.array_equal(a.summ, b.summ))
-    t = {name: float("inf") for name in runs}
-    for _ in range(repeats):  # interleaved
-        for name, f in runs.items():
-            t[name] = min(t[name], best(f, 1))
+    times = {name: [] for name in runs}
+    order = list(runs)
+    for i in range(repeats):  # interleaved, the order reversed every other round
+        for name in (order if i % 2 == 0 else order[::-1]):
+            times[name].append(best(runs[name], 1))
+    t = {name: min(v) for name, v in times.items()}
     n = new_m.n_steps
     out = {f"{name}_us_per_step": 1e6 * v / n / (4 if "lanes" in name else 1) for name, v in t.items()}
     out.update({f"{name}_s": v for name, v in t.items()}, n_steps=n, summaries_bit_identical=same,
                one_ratio_new_over_old=t["new_one"] / t["old_one"], lanes_ratio_new_over_old=t["new_lanes"] / t["old_lanes"])
+    for which in ("one", "lanes"):
+        med, lo, hi = paired_ratio(times[f"new_{which}"], times[f"old_{which}"])
+        out.update({f"{which}_paired_ratio_median": med, f"{which}_paired_ratio_ci95_lo": lo,
+                    f"{which}_paired_ratio_ci95_hi": hi})
     return out
+
+
+def paired_ratio(new, old, n_boot=4000):
+    """Median of the per-round ratios new/old (the two timed next to each other in each round, so
+    a change of the machine's load between rounds cancels) and its 95 % bootstrap percentile
+    interval over the rounds."""
+    r = np.asarray(new) / np.asarray(old)
+    boot = np.median(r[np.random.default_rng(0).integers(0, r.size, (n_boot, r.size))], axis=1)
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return float(np.median(r)), float(lo), float(hi)
 
 
 def presets(repeats: int) -> dict:
@@ -129,10 +148,12 @@ def presets(repeats: int) -> dict:
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=3, help="best of this many runs per track type")
+    ap.add_argument("--rounds", type=int, default=12, help="interleaved rounds of the paper case, new against old")
+    ap.add_argument("--no-track-types", action="store_true", help="only the paper case against the old kernels")
     ap.add_argument("--json", default=str(ROOT / "benchmarks" / "results" / "kernel.json"))
     args = ap.parse_args()
-    res = {"paper_vs_old": paper_vs_old(args.repeats), "track_types": presets(args.repeats)}
+    res = {"paper_vs_old": paper_vs_old(args.rounds), "track_types": {} if args.no_track_types else presets(args.repeats)}
     for k, v in res["paper_vs_old"].items():
         print(f"{k:34s} {v:.4g}" if isinstance(v, float) else f"{k:34s} {v}")
     for name, r in res["track_types"].items():
