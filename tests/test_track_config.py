@@ -12,7 +12,7 @@ from slabtrack.base.canonical import canonical_json, config_hash
 from slabtrack.base.errors import ConfigError
 from slabtrack.cli import main
 from slabtrack.config.loader import load_config, preset_text, track_layers
-from slabtrack.config.track import fastening_cells, is_double_beam, require_double_beam, track_stack
+from slabtrack.config.track import fastening_cells, is_double_beam, track_stack
 from slabtrack.model import track_presets as tp
 from slabtrack.model.track import Mesh, TrackProperties, assemble
 from slabtrack.model.trackstack import build_stack, static_deflection
@@ -183,17 +183,6 @@ def test_random_pad_with_discrete_fastenings_is_per_rail_seat():
     with pytest.raises(ConfigError, match=r"^random\.pad\.mean"):
         load_config({"track": {"type": "rheda2000", **_mesh_keys("rheda2000")},
                      "random": {"pad": {"cov": 0.2, "mean": "40 MN/m^2"}}})
-
-
-def test_tracks_the_solver_does_not_run_yet_are_refused_in_one_line(tmp_path):
-    cfg = load_config({"track": {"type": "crts2", **_mesh_keys("crts2")}})
-    with pytest.raises(ConfigError, match=r"^track\.type = 'crts2'"):
-        require_double_beam(cfg)
-    path = tmp_path / "crts2.toml"
-    path.write_text('[track]\ntype = "crts2"\nelement_length = 0.1625\nlength = 52.0\nextension = 26.0\n')
-    res = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path / "o.nc")])
-    assert res.exit_code == 2 and res.output.startswith("error: track.type") and "Traceback" not in res.output
-    assert not (tmp_path / "o.nc").exists()
 
 
 def test_a_measured_track_stiffness_is_not_converted_with_a_track_that_is_not_the_double_beam(tmp_path):

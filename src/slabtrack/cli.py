@@ -260,7 +260,8 @@ def mc(config, n, precision, max_samples, store, executor, workers, scheduler, s
         if rnd.bed is not None:
             click.echo(describe_spec(rnd.bed))
         if rnd.pad is not None:
-            click.echo(describe_spec(rnd.pad, "pad stiffness"))
+            seats = rnd.pad_cells is not None  # discrete fastenings: one stiffness per rail seat
+            click.echo(describe_spec(rnd.pad, "rail-seat stiffness" if seats else "pad stiffness", "N/m" if seats else "N/m^2"))
     if precision is not None:
         meta = run_precision(cfg, store, precision, max_samples, executor=executor, workers=workers, scheduler=scheduler,
                              seed=seed, chunk_size=chunk_size, resume=resume, force=force, progress=not no_progress)
@@ -367,10 +368,6 @@ def study(study_file, store, n, precision, max_samples, executor, workers, sched
 
     check_study_mode(n, precision, max_samples, store)
     st = load_study(study_file)
-    from .config.track import require_double_beam
-
-    for _, _, cell in st.cells():  # before any store is written
-        require_double_beam(cell, "a study")
     if Path(study_file).exists() and Path(store).resolve() == Path(study_file).resolve():
         raise ConfigError("--store", store, "is an input of this command (the study file); choose another name")
     if precision is not None:

@@ -30,7 +30,7 @@ from ..model import track_presets as tp
 from ..model.trackstack import Beam, Connection, TrackStack
 
 __all__ = ["TRACK_TYPE_NAMES", "apply_track_type", "check_track", "track_stack", "preset_track",
-           "is_double_beam", "require_double_beam", "mesh_of", "plate_properties", "fastening_cells"]
+           "is_double_beam", "mesh_of", "plate_properties", "fastening_cells"]
 
 #: Slab-track presets that ``track.type`` may name (:data:`slabtrack.model.track_presets.TRACK_TYPES`).
 TRACK_TYPE_NAMES = tuple(tp.TRACK_TYPES)
@@ -406,23 +406,8 @@ def fastening_cells(cfg: dict) -> np.ndarray | None:
 
 def is_double_beam(cfg: dict) -> bool:
     """True if the resolved track is the paper's double beam (continuous pad, rail and slab
-    Euler–Bernoulli and continuous, no base layer): the track today's time-stepping solver runs."""
+    Euler–Bernoulli and continuous, no base layer): the track of the analytical reference
+    (``slabtrack verify``) and of the measured-stiffness conversion."""
     tr = cfg["track"]
     return ("type" not in tr and "fastening" not in tr and "base" not in tr and "model" not in tr["rail"]
             and "segment_length" not in tr["slab"])
-
-
-def require_double_beam(cfg: dict, what: str = "a time-stepping run") -> None:
-    """Refuse a track that the time-stepping solver does not run yet (one-line ConfigError)."""
-    if is_double_beam(cfg):
-        return
-    tr = cfg["track"]
-    for key, value in (("track.type", tr.get("type")), ("track.fastening", "[track.fastening] table" if "fastening" in tr else None),
-                       ("track.base", "[track.base] table" if "base" in tr else None),
-                       ("track.rail.model", tr["rail"].get("model")),
-                       ("track.slab.segment_length", tr["slab"].get("segment_length"))):
-        if value is not None:
-            raise ConfigError(key, value, f"the time-stepping solver of {what} runs only the double beam so far (rail on "
-                              "a continuous pad layer on one continuous slab on the bed); this track is assembled "
-                              "(slabtrack.config.track.track_stack) and solved statically, not yet in time")
-    raise AssertionError("unreachable")  # pragma: no cover

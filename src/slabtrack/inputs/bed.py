@@ -647,15 +647,16 @@ def sample_array(spec: StiffnessSpec, edges, indices, root_seed: int, n_samples:
     return np.stack([sampler.sample(i) for i in indices]) if len(indices) else np.empty((0, sampler.n_elements))
 
 
-def describe_spec(spec: StiffnessSpec, name: str = "bed stiffness") -> str:
-    """One line: the target mean and CoV, and those of the marginal after truncation.
+def describe_spec(spec: StiffnessSpec, name: str = "bed stiffness", unit: str = "N/m^2") -> str:
+    """One line: the target mean and CoV, and those of the marginal after truncation
+    (``unit``: of the stiffness, N/m^2 for a layer modulus, N/m for discrete rail seats).
 
     The second pair are moments of the *distribution* the values are drawn from (what the
     truncation of the normal makes of the target), not statistics of any sample.
     """
     m, sd = realised_moments(spec)
     text = (f"{name}: {spec.model} {spec.distribution} ({spec.parameterisation}), target mean "
-            f"{spec.target_mean:.4g} N/m^2, CoV {spec.cov:.3g}; distribution after truncation: mean {m:.4g} N/m^2, "
+            f"{spec.target_mean:.4g} {unit}, CoV {spec.cov:.3g}; distribution after truncation: mean {m:.4g} {unit}, "
             f"CoV {sd / m:.3g}")
     if spec.conditioned:
         text += (f"; conditioned on {len(spec.conditioning_points)} measured points of "

@@ -17,7 +17,6 @@ import numpy as np
 from ..inputs.bed import StiffnessSampler
 from ..config.loader import config_to_json, load_config
 from ..config.spec import irregularity_spec, run_spec
-from ..config.track import require_double_beam
 from ..base.errors import ConfigError
 from ..solve.quasistatic import COMPANION_OF, QS_PREFIX, Companion
 from ..solve.results import SUMMARY_UNITS, summaries, to_dataset
@@ -42,7 +41,6 @@ class Realisation:
             warnings.simplefilter("ignore")
             cfg = load_config(config)
         spec = run_spec(cfg)
-        require_double_beam(cfg)  # until build_model runs any TrackStack (spec.track.stack)
         self.model = build_model(cfg)
         self.cfg = cfg
         self.spec = spec
@@ -65,7 +63,11 @@ class Realisation:
         return self._companion
 
     def inputs(self, index: int):
-        """(k_bed (n_el,), k_pad (n_el,) or None, eta or None) of one sample.
+        """(k_bed (n_el,), k_pad or None, eta or None) of one sample.
+
+        ``k_bed`` is the bed modulus (N/m^2) per element under the lowest beam (the base layer
+        if there is one); ``k_pad`` the pad modulus per element (N/m^2, continuous pad layer)
+        or the stiffness of each rail seat (N/m, (n_seats,), discrete fastenings).
 
         ``eta`` = (grid, x0, dx, defects): the random and measured irregularity on a uniform
         grid, plus the analytic defects, which the solver adds exactly at the wheels.
@@ -106,9 +108,8 @@ def is_random(cfg: dict) -> bool:
 
 
 def require_random(cfg: dict, name: str = "config") -> None:
-    """Refuse a Monte Carlo run of a configuration with nothing random (N identical samples), or
-    of a track the time-stepping solver does not run yet (before any store is written)."""
-    require_double_beam(cfg, "a Monte Carlo run")
+    """Refuse a Monte Carlo run of a configuration with nothing random (N identical samples),
+    before any store is written."""
     if not is_random(cfg):
         raise ConfigError("config", name, "has nothing random, so every Monte Carlo sample would be the same: add a "
                           "[random] table (random bed stiffness), a [random.pad] table (random rail pads) or a random "
@@ -143,7 +144,8 @@ def evaluate(config: dict, indices, root_seed: int, n_samples: int, history_indi
     summ = {k: np.full(n, np.nan) for k in SUMMARY_UNITS}
     summ.update({QS_PREFIX + k: np.full(n, np.nan) for k in COMPANION_OF})
     k_bed_all = np.zeros((n, n_el))
-    k_pad_all = np.zeros((n, n_el)) if real.pad is not None else None
+    seats = real.model.op.pad.discrete  # random pad: one value per rail seat, else per element
+    k_pad_all = np.zeros((n, real.model.op.n_pad)) if real.pad is not None else None
     seeds = np.zeros(n, dtype=np.uint64)
     eta_rms = np.full(n, np.nan)
     errors, histories = [""] * n, {}
@@ -188,8 +190,8 @@ def evaluate(config: dict, indices, root_seed: int, n_samples: int, history_indi
     dims = {"bed_stiffness": ("element",)}
     if k_pad_all is not None:
         inputs["pad_stiffness"] = k_pad_all
-        units["pad_stiffness"] = "N/m^2"
-        dims["pad_stiffness"] = ("element",)
+        units["pad_stiffness"] = "N/m" if seats else "N/m^2"
+        dims["pad_stiffness"] = ("seat",) if seats else ("element",)
     return ChunkResult(indices=indices, summaries=summ, inputs=inputs, errors=errors,
                        histories=histories, units=units, dims=dims)
 

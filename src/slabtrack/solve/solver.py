@@ -9,18 +9,19 @@ equilibria, through the compiled kernel, and returns raw arrays. ``results.py`` 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
 
 from . import kernel
 from .operator import TrackOperator, build_operator
-from ..config.loader import load_config, slab_properties, vehicle_cars
+from ..config.loader import load_config, vehicle_cars
+from ..config.track import track_stack
 from ..model.contact import hertz_coefficient
 from ..base.errors import ConfigError, SimulationError
 from ..model.track import Mesh, TrackProperties, band_matvec, band_to_lower
-from ..model.trackstack import Beam, Connection, TrackStack
+from ..model.trackstack import TrackStack
 from ..model.vehicle import MovingLoads, TrainVehicle
 
 __all__ = ["Model", "BatchResult", "build_model", "run_batch", "static_solution"]
@@ -75,15 +76,14 @@ def newmark_coefficients(dt: float, beta: float, gamma: float) -> np.ndarray:
                      gamma / beta - 1, dt / 2 * (gamma / beta - 2)])
 
 
-def _paper_stack(cfg: dict, n_el: int) -> TrackStack:
-    """The paper's two-beam track from the configuration's track keys: rail and slab
-    (Euler–Bernoulli) on a continuous pad layer and a continuous bed (per-element moduli)."""
-    tr = cfg["track"]
-    slab_EI, slab_mass = slab_properties(cfg)
-    k_bed = np.broadcast_to(np.asarray(tr["bed"]["stiffness"], dtype=float), (n_el,)).copy()
-    return TrackStack((Beam("rail", tr["rail"]["EI"], tr["rail"]["mass"]), Beam("slab", slab_EI, slab_mass)),
-                      (Connection(np.full(n_el, tr["pad"]["stiffness"]), tr["pad"]["damping"]),
-                       Connection(k_bed, tr["bed"]["damping"])))
+def _config_stack(cfg: dict, n_el: int) -> TrackStack:
+    """The configured track (:func:`slabtrack.config.track.track_stack`), a continuous
+    connection's modulus as one value per element (N/m^2), so that the nominal track has the
+    arrays a realisation replaces."""
+    stack = track_stack(cfg)
+    cons = tuple(c if c.discrete else replace(c, stiffness=np.broadcast_to(np.asarray(c.stiffness, dtype=float), (n_el,)).copy())
+                 for c in stack.connections)
+    return TrackStack(stack.beams, cons)
 
 
 def _properties(stack: TrackStack, n_el: int, n_pad: int) -> TrackProperties:
@@ -101,9 +101,10 @@ def build_model(config, stack: TrackStack | None = None) -> Model:
     Parameters
     ----------
     config : dict, path or None
-        The run configuration (mesh, vehicle, solver, outputs; and the paper track's keys).
+        The run configuration (track, mesh, vehicle, solver, outputs).
     stack : TrackStack, optional
-        The track; default the paper's two-beam track from the configuration's track keys.
+        The track; default the configured one (:func:`slabtrack.config.track.track_stack`:
+        the double beam, or rail seats, slab segments and a base layer as configured).
         The mesh (``track.element_length``, ``track.extension``) must put a node on every
         discrete support and joint of the stack.
 
@@ -119,7 +120,7 @@ def build_model(config, stack: TrackStack | None = None) -> Model:
     n_el = int(round((tr["length"] + 2 * tr["extension"]) / h))
     mesh = Mesh(-tr["extension"], h, n_el, (0.0, tr["length"]))
     if stack is None:
-        stack = _paper_stack(cfg, n_el)
+        stack = _config_stack(cfg, n_el)
     obs_x = np.asarray(cfg["output"]["observation_points"], dtype=float)
     op = build_operator(stack, mesh.x_left, h, n_el, mesh.zone, obs_x)
     props = _properties(stack, n_el, op.n_pad)
