@@ -90,19 +90,20 @@ def _stack_cases():
 
 
 @pytest.mark.parametrize("case", list(_stack_cases()))
-def test_layer_maps_reproduce_the_track_assembly(case):
-    """K = K_fixed + bed map · k2 + pad map · k1 equals trackstack.build_stack's K of the same
-    moduli (to round-off) for stacks beyond the paper's: the companion's K is the track's."""
+def test_lower_maps_reproduce_the_track_assembly(case):
+    """K = K_fixed + bed map · k2 + pad map · k1 (the operator's stiffness map in the companion's
+    lower band form) equals trackstack.build_stack's K of the same moduli (to round-off) for
+    stacks beyond the paper's: the companion's K is the track's."""
     import dataclasses
 
-    from slabtrack.solve.quasistatic import layer_maps
-    from slabtrack.model.trackstack import build_stack
+    from slabtrack.solve.quasistatic import lower_maps
+    from slabtrack.model.trackstack import build_stack, stiffness_map
 
     stack = _stack_cases()[case]
     n_el, h = 48, 0.3
-    maps = layer_maps(stack, -2.0, h, n_el)
+    maps = lower_maps(stiffness_map(stack, -2.0, h, n_el))
     rng = np.random.default_rng(1)
-    k = [1e8 * np.exp(0.4 * rng.standard_normal(n)) for n in maps.sizes]  # bed (last layer), pad (first)
+    k = [1e8 * np.exp(0.4 * rng.standard_normal(n)) for n in maps.sizes]  # bed (lowest layer), pad (top)
     cons = list(stack.connections)
     cons[-1] = dataclasses.replace(cons[-1], stiffness=k[0])
     cons[0] = dataclasses.replace(cons[0], stiffness=k[1])

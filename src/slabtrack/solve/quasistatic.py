@@ -10,17 +10,22 @@ multi-fidelity estimators (:mod:`slabtrack.stats.multifidelity`, docs/theory.md 
 
 Method (docs/theory.md §13.1):
 
-* K is the track's own stiffness matrix: the assembly of :func:`slabtrack.model.trackstack.build_stack`
-  (band width from its DOF numbering), written as ``K = K_fixed + Σ_e k2_e B_e + Σ_e k1_e P_e``
-  (the layers are linear in their moduli; :func:`layer_maps`). It is symmetric positive definite
+* K is the track's own stiffness matrix, the dynamic model's: the track operator's
+  :meth:`~slabtrack.solve.operator.TrackOperator.stiffness_map` (the assembly of
+  :func:`slabtrack.model.trackstack.build_stack`, band width from its DOF numbering),
+  ``K = K_fixed + Σ_e k2_e B_e + Σ_i k1_i P_i`` with the bed per element under the lowest beam
+  and the pad per element or per rail seat (:func:`lower_maps`). It is symmetric positive definite
   and banded: one banded Cholesky factorisation per realisation, many right-hand sides per
   solve, all of a batch of realisations in one compiled call (:func:`_evaluate_batch`).
 * Observation points: one *influence line* per quantity, ``g = K⁻¹ c`` with ``c`` the output
-  operator of the dynamic kernel (:func:`slabtrack.solve.solver._point_operator`: w from the Hermite
-  shape functions, M = −EI w'' averaged over the two elements at a node). The response to the
+  operator of the dynamic kernel (``model.op.obs_idx/obs_coef``,
+  :func:`slabtrack.solve.operator.point_operator`: w from the rail's or slab's shape functions,
+  M averaged over the two elements at a node). The response to the
   vehicle at leading-wheel position p is ``Σ_j P_j N(ξ_j(p)) · g[dofs of element e_j(p)]``,
   exact for any p (Maxwell–Betti), evaluated at every candidate position.
-* Zone maxima (over the nodes of the measured zone and over the passage): vehicle fields
+* Zone maxima (over the nodes of the measured zone and over the passage) of the kernel's own
+  zone quantities (``model.op.env_*``: rail and slab w and M at every zone node; a joint's w
+  the mean of its two sides): vehicle fields
   ``K⁻¹ F(p)`` on a coarse grid of positions (every ``_COARSE_SPACING`` elements) rank the
   nodes *within each alignment class* (node index modulo ``_COARSE_SPACING``: the nodes of one
   class stand in the same relation to the wheels of the grid); the exact influence lines of the
@@ -47,9 +52,8 @@ from numba import njit
 
 from ..model import fem
 from ..base.errors import SimulationError
-from ..model.trackstack import Beam, Connection, TrackStack, build_stack
 
-__all__ = ["Companion", "COMPANION_OF", "companion_summaries", "QS_PREFIX", "layer_maps", "LayerMaps"]
+__all__ = ["Companion", "COMPANION_OF", "companion_summaries", "QS_PREFIX", "lower_maps", "LowerMaps"]
 
 #: Prefix of the companion summaries in a Monte Carlo store (``qs_obs_rail_displacement``, …).
 QS_PREFIX = "qs_"
@@ -76,34 +80,29 @@ _N_BATCH = 4        # then nodes per alignment class and zone quantity whose inf
 #: realisations)
 _GAP_SAFETY = 0.0
 
-#: Index of the connection whose modulus is the random bed (k2): the lowest, to the ground.
-BED_CONNECTION = -1
-#: Index of the connection whose modulus is the random pad (k1): the one under the rail.
-PAD_CONNECTION = 0
-
-_PROBE_SCALE = 2.0 ** -900  # beams scaled by this (a power of 2: exact) leave a layer's pattern alone
-
 
 # ---------------------------------------------------------------------------------------
-# the track's stiffness as a linear map of the layer moduli
+# the track's stiffness as a linear map of the layer moduli (the operator's, in lower band form)
 # ---------------------------------------------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)
-class LayerMaps:
-    """``K = K_fixed + Σ_i k_i B_i`` for the random layers of a track stack (lower band storage).
+class LowerMaps:
+    """``K = K_fixed + Σ_i k_i B_i`` of the random bed and pad in LAPACK lower band storage.
+
+    The same map as the track operator's :meth:`~slabtrack.solve.operator.TrackOperator.stiffness_map`
+    (:class:`~slabtrack.model.trackstack.StiffnessMap`, full band storage), rearranged for the
+    compiled Cholesky factorisation of the companion.
 
     Attributes
     ----------
     half_band : int
-        Half-bandwidth of K (from the stack's DOF numbering).
     K_fixed : ndarray (half_band + 1, n_dof)
-        K with the random layers' moduli zero (beams, joints, the other layers), LAPACK lower
-        band storage ``ab[d, j] = K[j + d, j]``.
-    maps : tuple of (d, j, item, value) arrays
-        Per random layer: band entry ``(d, j)`` receives ``value · k[item]`` (``item`` the
-        element of a continuous layer, the support of a discrete one).
+        K with the bed and pad moduli zero, ``ab[d, j] = K[j + d, j]``.
+    maps : tuple of two (d, j, item, value) arrays
+        Bed, then pad: band entry ``(d, j)`` receives ``value · k[item]`` (``item`` the element
+        of a continuous layer, the support of a discrete one).
     sizes : tuple of int
-        Number of moduli of each random layer (elements or supports).
+        Number of bed and of pad values (elements; elements or supports).
     """
 
     half_band: int
@@ -111,106 +110,38 @@ class LayerMaps:
     maps: tuple
     sizes: tuple
 
-    def lower(self, *moduli) -> np.ndarray:
-        """K (half_band + 1, n_dof) for one modulus array per random layer (N/m², or N/m per support)."""
+    def lower(self, k_bed, k_pad) -> np.ndarray:
+        """K (half_band + 1, n_dof) for the bed (N/m^2 per element) and pad values (N/m^2 per
+        element, or N/m per support)."""
         ab = self.K_fixed.copy()
-        for (d, j, item, val), k in zip(self.maps, moduli):
+        for (d, j, item, val), k in zip(self.maps, (k_bed, k_pad)):
             np.add.at(ab, (d, j), np.asarray(k, float)[item] * val)
         return ab
 
 
-def _lower_band(model) -> np.ndarray:
-    hb, n = model.half_band, model.n_dof
-    ab = np.zeros((hb + 1, n))
+def lower_maps(smap) -> LowerMaps:
+    """The :class:`LowerMaps` of a :class:`~slabtrack.model.trackstack.StiffnessMap`.
+
+    Only the lower triangle is kept (K is symmetric); the terms of one band entry are ordered
+    by item parity, then (d, j, item), the order in which the companion has always summed them."""
+    K0 = smap.K0
+    n, width = K0.shape
+    hb = smap.half_band
+    K_fixed = np.zeros((hb + 1, n))
     for d in range(hb + 1):
-        ab[d, : n - d] = model.K[d:, hb - d]
-    return ab
-
-
-def _item_dofs(sm, ci: int) -> np.ndarray:
-    """DOFs (n_items, m) that connection ``ci`` of the assembled stack ``sm`` couples, per item."""
-    nb = len(sm.stack.beams)
-    beams = [ci] + ([ci + 1] if ci + 1 < nb else [])
-    if sm.stack.connections[ci].discrete:
-        nodes = sm.supports[ci]
-        return np.stack([sm.dofs[b, nodes, 0, 0] for b in beams], axis=1)
-    el = np.arange(sm.nodes.size - 1)
-    return np.concatenate([np.concatenate([sm.dofs[b, el, 1], sm.dofs[b, el + 1, 0]], axis=1) for b in beams], axis=1)
-
-
-def layer_maps(stack: TrackStack, x_left: float, element_length: float, n_elements: int,
-               random_layers=(BED_CONNECTION, PAD_CONNECTION)) -> LayerMaps:
-    """The stiffness of ``stack`` as a linear map of the moduli of its ``random_layers``.
-
-    Built from :func:`slabtrack.model.trackstack.build_stack` itself: ``K_fixed`` is the stack with
-    those layers' moduli set to 0; each layer's map is read off two probe assemblies (moduli 1
-    on the even, then the odd items, 0 elsewhere, the beams scaled by 2⁻⁹⁰⁰ so that they leave
-    the layer's entries exact), as items of one parity share no DOF. So K of any realisation
-    is that of ``build_stack`` up to round-off, for any stack the assembly supports (three
-    layers, discrete supports, joints, Timoshenko beams).
-
-    Parameters
-    ----------
-    stack : TrackStack
-        The track (its random layers' stiffness values are ignored).
-    x_left, element_length : float
-        Mesh start and element size (m).
-    n_elements : int
-    random_layers : sequence of int
-        Connection indices, in the order the moduli are given to :meth:`LayerMaps.lower`.
-    """
-    ids = [ci % len(stack.connections) for ci in random_layers]
-
-    def with_layers(cons, beams=stack.beams):
-        return build_stack(TrackStack(tuple(beams), tuple(cons)), x_left, element_length, n_elements)
-
-    zeroed = [dataclasses.replace(c, stiffness=0.0) if i in ids else c for i, c in enumerate(stack.connections)]
-    fixed = with_layers(zeroed)
-    K_fixed = _lower_band(fixed)
-    t = _PROBE_SCALE
-    probe_beams = [dataclasses.replace(b, EI=b.EI * t, dowel_stiffness=b.dowel_stiffness * t,
-                                       shear_stiffness=None if b.shear_stiffness is None else b.shear_stiffness * t)
-                   for b in stack.beams]
+        K_fixed[d, : n - d] = K0[d:, hb - d]
     maps, sizes = [], []
-    for ci in ids:
-        dofs = _item_dofs(fixed, ci)
-        n_items = dofs.shape[0]
-        parts = []
-        for parity in (0, 1):
-            unit = (np.arange(n_items) % 2 == parity).astype(float)
-            cons = [dataclasses.replace(c, stiffness=unit if i == ci else 0.0, damping=0.0)
-                    for i, c in enumerate(stack.connections)]
-            ab = _lower_band(with_layers(cons, probe_beams))
-            items = np.nonzero(unit)[0]
-            a = dofs[items][:, :, None]
-            b = dofs[items][:, None, :]
-            low = (a >= b) & np.ones((1, 1, 1), bool)
-            A, B = np.broadcast_to(a, low.shape)[low], np.broadcast_to(b, low.shape)[low]
-            it = np.broadcast_to(items[:, None, None], low.shape)[low]
-            d, j = A - B, B
-            key = np.unique(np.stack([d, j, it], axis=1), axis=0)  # an entry once per item
-            val = ab[key[:, 0], key[:, 1]]
-            keep = np.abs(val) > 1e-200  # probe beams' entries (~1e-260) are not the layer's
-            parts.append(key[keep].T.tolist() + [val[keep]])
-        d = np.concatenate([np.asarray(p[0], np.int64) for p in parts])
-        j = np.concatenate([np.asarray(p[1], np.int64) for p in parts])
-        it = np.concatenate([np.asarray(p[2], np.int64) for p in parts])
-        v = np.concatenate([p[3] for p in parts])
-        maps.append((d, j, it, v))
-        sizes.append(n_items)
-    return LayerMaps(fixed.half_band, K_fixed, tuple(maps), tuple(sizes))
-
-
-def track_stack(model) -> TrackStack:
-    """The track stack of a :class:`slabtrack.solve.solver.Model`: its own ``stack`` if it has one,
-    else the two-beam track of :func:`slabtrack.model.track.assemble` (rail and slab, continuous pad
-    and bed)."""
-    stack = getattr(model, "stack", None)
-    if stack is not None:
-        return stack
-    p = model.props
-    return TrackStack((Beam("rail", p.rail_EI, p.rail_mass), Beam("slab", p.slab_EI, p.slab_mass)),
-                      (Connection(p.k_pad, p.c_pad), Connection(p.k_bed, p.c_bed)))
+    for B in (smap.B_bed, smap.B_pad):
+        C = sp.coo_matrix(B)
+        C.sum_duplicates()
+        r, k = np.divmod(C.row.astype(np.int64), width)  # full band entry (row r, column r + k - hb)
+        d = hb - k
+        keep = (d >= 0) & (C.data != 0.0)
+        d, j, it, v = d[keep], (r - d)[keep], C.col.astype(np.int64)[keep], C.data[keep]
+        order = np.lexsort((it, j, d, it % 2))
+        maps.append((d[order], j[order], it[order], v[order]))
+        sizes.append(B.shape[1])
+    return LowerMaps(hb, K_fixed, tuple(maps), tuple(sizes))
 
 
 # ---------------------------------------------------------------------------------------
@@ -429,20 +360,6 @@ def _evaluate_batch(kbed, kpad, K0, bed_d, bed_j, bed_e, bed_v, pad_d, pad_j, pa
             out[s, n_quant + q] = best[q]
 
 
-def _node_moment_operator(mesh, node: int, beam: int, EI: float) -> tuple[np.ndarray, np.ndarray]:
-    """DOFs and coefficients of the nodal moment of the dynamic kernel's envelopes
-    (:func:`slabtrack.solve.kernel._node_moment`): the mean of the adjacent elements' −EI w''."""
-    h = mesh.element_length
-    b = 4 * node + beam
-    last = mesh.n_nodes - 1
-    if node == 0:
-        return np.array([b, b + 1, b + 4, b + 5]), -EI * np.array([-6.0, -4.0 * h, 6.0, -2.0 * h]) / h**2
-    if node == last:
-        return np.array([b - 4, b - 3, b, b + 1]), -EI * np.array([6.0, 2.0 * h, -6.0, 4.0 * h]) / h**2
-    return (np.array([b - 4, b, b + 4, b - 3, b + 5]),
-            -EI * np.array([6.0, -12.0, 6.0, 2.0 * h, -2.0 * h]) / (2.0 * h * h))
-
-
 def _csr(M: sp.csr_matrix):
     M = sp.csr_matrix(M)
     M.sum_duplicates()
@@ -456,7 +373,9 @@ class Companion:
     Parameters
     ----------
     model : slabtrack.solve.solver.Model
-        The dynamic model; its track stack (:func:`track_stack`), mesh, observation points,
+        The dynamic model; its track operator ``model.op`` (stiffness map, rail DOFs,
+        observation and zone operators: the kernel's own, so the companion is right for any
+        track the kernel runs), mesh, observation points,
         measured zone, wheel offsets, static wheel loads and passage (``x0``, ``speed``,
         ``dt``, ``n_steps``).
     """
@@ -465,13 +384,13 @@ class Companion:
         self.model = model
         mesh = model.mesh
         h = mesh.element_length
-        # the track's own stiffness: K_fixed + bed map · k2 + pad map · k1 (trackstack.build_stack)
-        self.stack = track_stack(model)
-        self.layers = layer_maps(self.stack, mesh.x_left, h, mesh.n_elements, (BED_CONNECTION, PAD_CONNECTION))
+        op = model.op
+        # the track's own stiffness: K_fixed + bed map · k2 + pad map · k1 (the operator's map)
+        self.stack = op.stack
+        self.layers = lower_maps(op.stiffness_map())
         self.half_band = self.layers.half_band
         n = self.layers.K_fixed.shape[1]
         self.n = n
-        sm_dofs = build_stack(self.stack, mesh.x_left, h, mesh.n_elements).dofs
         self.loads = np.asarray(model.static_wheel_loads, dtype=float)
         rel = model.x0 - model.x0[0]
         self.rel = rel
@@ -501,7 +420,7 @@ class Companion:
             self.pos_e[:, j] = e
             N = fem.shape_functions(t - e, h) if phi == 0.0 else timoshenko_shape_functions(t - e, h, phi)
             self.pos_N[:, j] = self.loads[j] * N
-            self.pos_dofs[:, j] = np.concatenate([sm_dofs[0, e, 1], sm_dofs[0, e + 1, 0]], axis=1)
+            self.pos_dofs[:, j] = op.rail_dofs[e]
         # sparse load matrix A (n_pos, n_dof): row p = Σ_j P_j N(x_j(p)) on the rail's DOFs
         self.A = sp.csr_matrix((self.pos_N.ravel(), (np.repeat(np.arange(npos), nw * 4), self.pos_dofs.ravel())),
                                shape=(npos, n))
@@ -522,22 +441,21 @@ class Companion:
         self.C_obs = Cobs
         self.n_obs = n_obs
         self._obs_ops = _csr(sp.csr_matrix(Cobs[:, :4].T))
-        # zone operators (4 quantities × zone nodes)
+        # zone operators: the operator's zone quantities 0..3 (rail w, slab w, rail M, slab M at
+        # every zone node, the kernel's envelopes), rows q nz + kz
         zn = model.zone_nodes
         self.zone_nodes = zn
-        EI = {0: model.props.rail_EI, 2: model.props.slab_EI}
+        nz = zn.size
+        assert op.env_names[:4] == ("rail_displacement", "slab_displacement", "rail_moment", "slab_moment")
         rows, cols, vals = [], [], []
-        for q, (beam, kind) in enumerate(((0, "w"), (2, "w"), (0, "M"), (2, "M"))):
-            for kz, node in enumerate(zn):
-                if kind == "w":
-                    idx, cf = np.array([4 * node + beam]), np.array([1.0])
-                else:
-                    idx, cf = _node_moment_operator(mesh, int(node), beam, EI[beam])
-                rows.append(np.full(idx.size, q * zn.size + kz))
-                cols.append(idx)
-                vals.append(cf)
+        for q in range(4):
+            for kz in range(nz):
+                m = int(op.env_n[q, kz])
+                rows.append(np.full(m, q * nz + kz))
+                cols.append(op.env_idx[q, kz, :m])
+                vals.append(op.env_cu[q, kz, :m])
         self.Z = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                               shape=(4 * zn.size, n))
+                               shape=(4 * nz, n))
         self._zone_ops = _csr(self.Z)
         self._zone_lo = int(self.Z.indices.min())
         self._load_lo = int(self.pos_dofs.min())
