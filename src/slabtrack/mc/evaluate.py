@@ -19,7 +19,7 @@ from ..config.loader import config_to_json, load_config
 from ..config.spec import irregularity_spec, run_spec
 from ..base.errors import ConfigError
 from ..solve.quasistatic import COMPANION_OF, QS_PREFIX, Companion
-from ..solve.results import SUMMARY_UNITS, summaries, to_dataset
+from ..solve.results import SUMMARY_UNITS, summaries, summary_units, to_dataset
 from ..inputs.seeding import sample_rng, sample_seed
 from ..solve.solver import build_model, run_batch
 from ..solve import kernel
@@ -185,7 +185,7 @@ def evaluate(config: dict, indices, root_seed: int, n_samples: int, history_indi
               "bed_stiffness_cov": k_bed_all.std(axis=1) / k_bed_all.mean(axis=1), "seed": seeds,
               "irregularity_rms": eta_rms}
     _companion_rows(real, drawn, summ, zone=True)
-    units = dict(SUMMARY_UNITS, **companion_units(), bed_stiffness="N/m^2", bed_stiffness_mean="N/m^2", bed_stiffness_cov="1", seed="1",
+    units = dict(summary_units(real.model.op), **companion_units(), bed_stiffness="N/m^2", bed_stiffness_mean="N/m^2", bed_stiffness_cov="1", seed="1",
                  irregularity_rms="m")
     dims = {"bed_stiffness": ("element",)}
     if k_pad_all is not None:

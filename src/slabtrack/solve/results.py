@@ -8,7 +8,7 @@ import xarray as xr
 from . import kernel
 from ..config.loader import config_to_json
 
-__all__ = ["to_dataset", "summaries", "SUMMARY_UNITS"]
+__all__ = ["to_dataset", "summaries", "SUMMARY_UNITS", "summary_units"]
 
 #: Per-sample scalar summaries in the measured zone and their units.
 SUMMARY_UNITS = {
@@ -34,6 +34,14 @@ SUMMARY_UNITS = {
     "max_pad_force": "N/m",
     "max_bed_force": "N/m",
 }
+
+
+def summary_units(op) -> dict[str, str]:
+    """:data:`SUMMARY_UNITS` of a track operator ``op``: the pad and bed force per length (N/m)
+    of a continuous layer, per support (N) of discrete rail seats."""
+    from . import kernel
+
+    return dict(SUMMARY_UNITS, max_pad_force=op.env_units[kernel.E_PAD_F], max_bed_force=op.env_units[kernel.E_BED_F])
 
 
 def _version() -> str:
@@ -150,8 +158,9 @@ def to_dataset(batch, s: int = 0) -> xr.Dataset:
                                     {"units": "N", "long_name": "largest residual of the contact law over the run"})
     data["dt"] = ((), float(model.dt), {"units": "s", "long_name": "time step"})
     summ = summaries(batch)
+    units = summary_units(op)
     for k, val in summ.items():  # per-run summaries (results.summaries), as scalars with units
-        data[f"summary_{k}"] = ((), float(val[s]), {"units": SUMMARY_UNITS[k]})
+        data[f"summary_{k}"] = ((), float(val[s]), {"units": units[k]})
     ds = xr.Dataset(data, coords=coords)
     ds.attrs.update({
         "title": "slabtrack vehicle–slab-track simulation",
