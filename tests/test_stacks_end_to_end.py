@@ -153,3 +153,37 @@ def test_mc_precision_runs_on_a_rheda_config(tmp_path):
     comp = open_store(tmp_path / "p" / "companion")
     done = comp["done"].values
     assert done.sum() > 24 and np.all(np.isfinite(comp["qs_obs_rail_displacement"].values[done]))
+
+
+STUDY = """
+[study]
+base = "{base}"
+n_samples = 3
+[study.grid]
+"track.type" = ["double_beam", "rheda2000"]
+"""
+
+
+def test_a_study_over_track_types_runs_each_type_with_its_own_components(tmp_path):
+    base = RHEDA_TOML.replace('type = "rheda2000"\n', "")
+    base = base[: base.index("[random.pad]")]  # a random bed only: the double beam has no rail seats
+    (tmp_path / "base.toml").write_text(base)
+    (tmp_path / "study.toml").write_text(STUDY.format(base="base.toml"))
+    code, out = _cli(["study", str(tmp_path / "study.toml"), "--store", str(tmp_path / "st"), "--executor", "serial",
+                      "--no-progress"])
+    assert code == 0, out
+    cells = [open_store(c) for c in sorted((tmp_path / "st" / "cells").glob("cell_*"))]
+    tracks = [json.loads(c.attrs["config"])["track"] for c in cells]
+    assert "type" not in tracks[0] and "pad" in tracks[0] and "base" not in tracks[0]
+    assert tracks[1]["type"] == "rheda2000" and "fastening" in tracks[1] and "pad" not in tracks[1] and "base" in tracks[1]
+    assert [c["max_pad_force"].attrs["units"] for c in cells] == ["N/m", "N"]
+    # the same bed draws (same seed), two tracks: the rail deflects differently
+    np.testing.assert_array_equal(cells[0]["bed_stiffness"].values, cells[1]["bed_stiffness"].values)
+    assert np.all(np.abs(cells[0]["max_rail_displacement"].values / cells[1]["max_rail_displacement"].values - 1) > 0.01)
+
+
+def test_a_study_over_track_types_on_the_paper_base_is_refused_in_one_line(tmp_path):
+    (tmp_path / "study.toml").write_text(STUDY.format(base="paper"))
+    code, out = _cli(["study", str(tmp_path / "study.toml"), "--store", str(tmp_path / "st")])
+    assert code == 2 and out.startswith("error: study.grid.track.type = 'track.rail.EI'") and out.count("\n") == 1
+    assert not (tmp_path / "st").exists()

@@ -33,6 +33,23 @@ STUDY_PRESETS = ("paper-table3", "paper-table3-fixed-mean", "paper-table3-field"
 _STUDY_KEYS = {"base", "n_samples", "seed", "grid", "dims"}
 
 
+_COMPONENT_TABLES = ("rail", "pad", "fastening", "slab", "slab_base", "base")
+
+
+def _check_track_type_base(base: dict) -> None:
+    """A grid over ``track.type`` compares the track types' own components: refuse a base
+    configuration that sets a component key (it would override every type's value, e.g. the
+    paper preset's rail, pad and slab in a "rheda2000" cell). The bed and the mesh may be set."""
+    tr = base.get("track", {})
+    for table in _COMPONENT_TABLES:
+        given = tr.get(table)
+        if isinstance(given, dict) and given:
+            key = f"track.{table}.{next(iter(given))}"
+            raise ConfigError("study.grid.track.type", key, f"the base config sets {key}, which would replace every track "
+                              "type's own value: a study over track.type needs a base config that sets only the mesh, "
+                              "the bed, the vehicle and [random] (study.base = a file; the default base is the paper case)")
+
+
 @dataclass(frozen=True)
 class StudySpec:
     """A resolved study (typed): base config, grid axes, samples per cell and root seed.
@@ -174,6 +191,9 @@ def resolve_study(source) -> StudySpec:
     if not isinstance(grid, dict) or not grid:
         raise ConfigError("study.grid", grid, "must name at least one config key with a list of values")
     known = flatten({k: v for k, v in resolved.items() if isinstance(v, dict)})
+    # the track's component keys (track.type, [track.fastening], [track.base] …) may be grid
+    # keys although the base track does not use them: every cell is validated below
+    known = {**known, **{k: None for k in flatten(SCHEMA) if k.startswith("track.")}}
     keys, dims, values, coords, units = [], [], [], [], []
     names = st.get("dims", {})
     if not isinstance(names, dict):
@@ -203,6 +223,8 @@ def resolve_study(source) -> StudySpec:
         values.append(tuple(vals))
         coords.append(tuple(cvals))
         units.append("km/h" if unit == "m/s" else unit)
+    if "track.type" in keys:
+        _check_track_type_base(base)
     if math.prod(len(v) for v in values) > MAX_CELLS:
         raise ConfigError("study.grid", f"{math.prod(len(v) for v in values)} cells", f"at most {MAX_CELLS} cells per study")
     if len(set(dims)) != len(dims):
