@@ -191,7 +191,7 @@ def run(config, output, plot, force):
 @click.option("--preset", default="paper", show_default=True,
               help="paper (one deterministic passage) | paper-mc (the paper track with a [random] bed, for "
                    "`slabtrack mc`) | verification | paper-table3 | paper-table3-fixed-mean | paper-table3-field (study files, for "
-                   "`slabtrack study`) | rheda2000 (a Rheda 2000 track from components; assembled, not yet run in time)")
+                   "`slabtrack study`) | rheda2000 (a Rheda 2000 track from components)")
 @_friendly
 def config(preset):
     """Print a complete, commented configuration (TOML) that runs as is (or a study file)."""
