@@ -26,7 +26,7 @@ pairing only sets how much narrower it is than an unpaired comparison.
 
 from __future__ import annotations
 
-__all__ = ["pairing", "PAIRING_KINDS"]
+__all__ = ["pairing", "PAIRING_KINDS", "shares_companion", "companion_groups", "COMPANION_FREE"]
 
 PAIRING_KINDS = ("identical", "transformed", "correlated", "lost")
 
@@ -57,3 +57,36 @@ def pairing(cfg_a: dict, cfg_b: dict) -> tuple[str, str]:
         what = ["random." + k for k in marginal] + (["random.pad"] if (ra.get("pad") or {}) != (rb.get("pad") or {}) else [])
         return "transformed", ", ".join(what) + " differ: the same draws, another marginal"
     return "identical", "same random inputs per sample index"
+
+
+#: Config keys (section, key) the observation-point companion does not depend on, apart from
+#: the end of the passage (docs/theory.md §13.3): cells that differ only in these share it.
+COMPANION_FREE = (("vehicle", "speed"),)
+
+
+def _without_companion_free(cfg: dict) -> str:
+    import copy
+
+    from .config import config_to_json
+
+    c = copy.deepcopy(cfg)
+    for section, key in COMPANION_FREE:
+        (c.get(section) or {}).pop(key, None)
+    return config_to_json(c)
+
+
+def shares_companion(cfg_a: dict, cfg_b: dict) -> bool:
+    """Whether two resolved configurations (same root seed) can share one set of
+    companion-only samples: they differ at most in :data:`COMPANION_FREE`, so sample i has
+    the same bed, pads and static loads in both and the observation-point companion is the
+    same function of them (bit-identical values, tests/test_pairing.py)."""
+    return _without_companion_free(cfg_a) == _without_companion_free(cfg_b)
+
+
+def companion_groups(cfgs) -> list[list[int]]:
+    """Indices of ``cfgs`` grouped by :func:`shares_companion`, each group in the given order,
+    the groups ordered by their first member."""
+    groups: dict[str, list[int]] = {}
+    for i, cfg in enumerate(cfgs):
+        groups.setdefault(_without_companion_free(cfg), []).append(i)
+    return sorted(groups.values(), key=lambda g: g[0])

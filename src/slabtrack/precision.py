@@ -26,6 +26,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -147,13 +148,21 @@ def _write_manifest(path: Path, data: dict) -> None:
     tmp.replace(path / "precision.json")
 
 
-def prepare_store(path, cfg: dict, spec: PrecisionSpec, seed: int, *, resume: bool, force: bool) -> Path:
-    """Create (or check for resuming) the precision-run folder; nothing is deleted without ``force``."""
+def prepare_store(path, cfg: dict, spec: PrecisionSpec, seed: int, *, resume: bool, force: bool,
+                  companion: str | None = None) -> Path:
+    """Create (or check for resuming) the precision-run folder; nothing is deleted without ``force``.
+
+    ``companion``: the companion-only store shared with other cells of a study (a path
+    relative to this folder, created by the caller); None: the run's own ``companion/``. A
+    resumed run keeps the layout it was made with (a study store written before companion
+    stores were shared keeps one per cell)."""
     from .mc.store import _is_store, check_resumable, create_store
 
     path = Path(path)
     meta = {"format": _FORMAT, "version": 1, "config_hash": config_hash(cfg), "seed": int(seed), **spec.to_dict(),
             "rounds": []}
+    if companion is not None:
+        meta["companion_store"] = str(companion)
     if path.exists() and any(path.iterdir()):
         if is_precision_store(path):
             old = _manifest(path)
@@ -164,7 +173,8 @@ def prepare_store(path, cfg: dict, spec: PrecisionSpec, seed: int, *, resume: bo
                     diff = [k for k in same if same[k] != want[k]]
                     raise ConfigError("--resume", str(path), f"the stored precision run differs in {', '.join(diff)}; nothing was changed")
                 check_resumable(path / "dynamic", cfg, spec.max_samples, seed)
-                check_resumable(path / "companion", cfg, spec.max_companion, seed)
+                if "companion_store" not in old:
+                    check_resumable(path / "companion", cfg, spec.max_companion, seed)
                 return path
             if not force:
                 raise ConfigError("store", str(path), "exists; use --force to overwrite or --resume to continue")
@@ -178,42 +188,74 @@ def prepare_store(path, cfg: dict, spec: PrecisionSpec, seed: int, *, resume: bo
             raise ConfigError("store", str(path), "exists and is not a slabtrack store; nothing was changed")
     path.mkdir(parents=True, exist_ok=True)
     create_store(path / "dynamic", cfg, spec.max_samples, seed)
-    create_store(path / "companion", cfg, spec.max_companion, seed)
+    if companion is None:
+        create_store(path / "companion", cfg, spec.max_companion, seed)
     _write_manifest(path, meta)
     return path
 
 
-def _values(store: Path, names, count: int) -> dict[str, np.ndarray]:
-    from .mc.store import open_store
+def companion_store(path) -> Path:
+    """The companion-only store of the precision run ``path`` (its own or a study's shared one)."""
+    path = Path(path)
+    rel = _manifest(path).get("companion_store")
+    return path / "companion" if rel is None else Path(os.path.normpath(path / rel))
 
-    ds = open_store(store)
-    done = ds["done"].values[:count]
+
+def _read(group, names, count: int) -> dict[str, np.ndarray]:
+    """Values 0..count-1 of ``names`` from an open store group (NaN where failed or absent)."""
+    done = np.asarray(group["done"][:count], bool)
     if not done.all():
-        raise RuntimeError(f"{store}: samples 0..{count - 1} not all done")
-    failed = ds["error"].values[:count].astype(str) != ""
+        raise RuntimeError(f"{group.store}: samples 0..{count - 1} not all done")
+    failed = np.asarray(group["error"][:count]).astype(object).astype(str) != ""
+    have = set(group.array_keys())
     out = {}
     for k in names:
-        v = ds[k].values[:count].astype(float) if k in ds else np.full(count, np.nan)
+        v = np.asarray(group[k][:count], float) if k in have else np.full(count, np.nan)
         out[k] = np.where(failed, np.nan, v)
+    return out
+
+
+def _values(store: Path, names, count: int, check: bool = True) -> dict[str, np.ndarray]:
+    """Values 0..count-1 of ``names`` in a store (``check``: refuse a damaged store first)."""
+    from .mc.store import _open_group, check_intact
+
+    if check:
+        check_intact(store)
+    return _read(_open_group(store), names, count)
+
+
+def estimates_from(dyn: dict, comp: dict, n: int, N: int, names=TARGETS, n_boot: int = N_BOOT) -> dict[str, dict]:
+    """:func:`slabtrack.mfstats.mf_describe` of ``names`` from the values of the dynamic store
+    (``dyn``: y and ``qs_`` columns, length >= n) and of the companion-only store (``comp``:
+    ``qs_`` columns, length >= max(n, N)).
+
+    The paired companions x_i (i < n) are taken from the companion-only store where it has the
+    quantity, so that x is the same function of the inputs for the paired and the
+    companion-only samples (the control variate of a cell whose companion store is shared
+    with the other speeds of its study, docs/theory.md §13.3); else from the dynamic store.
+    """
+    from .mfstats import mf_describe
+
+    out = {}
+    for k in names:
+        qk = QS_PREFIX + k
+        c = comp.get(qk)
+        own = c is not None and np.any(np.isfinite(c[:max(n, N)]))
+        x = c[:n] if own else dyn[qk][:n]
+        if not np.any(np.isfinite(x)):
+            out[k] = mf_describe(dyn[k][:n], n_boot=n_boot)
+            continue
+        rest = c[n:N] if c is not None and N > n else ()
+        out[k] = mf_describe(dyn[k][:n], x, rest, n_boot=n_boot)
     return out
 
 
 def cell_estimates(path, n: int, N: int, names=TARGETS, n_boot: int = N_BOOT) -> dict[str, dict]:
     """:func:`slabtrack.mfstats.mf_describe` of ``names`` from n dynamic and N companion samples."""
-    from .mfstats import mf_describe
-
     path = Path(path)
     dyn = _values(path / "dynamic", list(names) + [QS_PREFIX + k for k in names], n)
-    comp = _values(path / "companion", [QS_PREFIX + k for k in names], N) if N > n else {}
-    out = {}
-    for k in names:
-        x = dyn[QS_PREFIX + k]
-        if not np.any(np.isfinite(x)):
-            out[k] = mf_describe(dyn[k], n_boot=n_boot)
-            continue
-        rest = comp[QS_PREFIX + k][n:] if comp else ()
-        out[k] = mf_describe(dyn[k], x, rest, n_boot=n_boot)
-    return out
+    comp = _values(companion_store(path), [QS_PREFIX + k for k in names], max(n, N))
+    return estimates_from(dyn, comp, n, N, names, n_boot)
 
 
 def half_width(d: dict) -> float:
@@ -253,66 +295,168 @@ def next_allocation(est: dict, n: int, N: int, spec: PrecisionSpec, w: float) ->
     return best
 
 
+#: Samples per chunk of the precision runs: 8 dynamic passages (two lane groups) and 1024
+#: companion-only samples; the cells of a study run side by side (:func:`_drive`), so
+#: chunks this size keep both cores busy without splitting a round further.
+DYNAMIC_CHUNK, COMPANION_CHUNK = 8, 1024
+
+
+class _Fill:
+    """One store filled on demand (the dynamic store of a cell, or a companion-only store that
+    the cells of a study with the same bed and the same companion share)."""
+
+    def __init__(self, path: Path, evaluate, cfg: dict, n_cap: int, seed: int, size: int):
+        from .mc.store import StoreWriter, check_intact
+
+        check_intact(path)  # a resumed store with damaged chunks: a one-line error, not NaN values
+        self.path, self.evaluate, self.cfg, self.n_cap, self.seed, self.size = path, evaluate, cfg, n_cap, seed, size
+        self.writer = StoreWriter(path)
+        self.done = np.ones(n_cap, bool)
+        self.done[self.writer.pending()] = False
+        self.requested = self.done.copy()
+
+    def request(self, count: int) -> list[np.ndarray]:
+        """Chunks of the samples 0..count-1 that are neither done nor requested yet."""
+        todo = np.flatnonzero(~self.requested[:count])
+        self.requested[todo] = True
+        return [todo[s:s + self.size] for s in range(0, todo.size, self.size)]
+
+    def ready(self, count: int) -> bool:
+        return bool(self.done[:count].all())
+
+    def store(self, result) -> None:
+        self.writer.write_chunk(result)
+        self.done[np.asarray(result.indices, np.int64)] = True
+
+    def values(self, names, count: int) -> dict[str, np.ndarray]:
+        return _read(self.writer.group, names, count)
+
+
+class _Cell:
+    """The rounds of one precision run (one configuration): demands (n, N), then decides."""
+
+    def __init__(self, cfg: dict, path: Path, dyn: _Fill, comp: _Fill, spec: PrecisionSpec, w: float, label: str = ""):
+        self.cfg, self.path, self.dyn, self.comp, self.spec, self.w, self.label = cfg, path, dyn, comp, spec, w, label
+        self.n = min(FIRST_DYNAMIC, spec.max_samples - spec.max_samples % LANE_GROUP)
+        self.N = min(FIRST_COMPANION, spec.max_companion)
+        self.rounds: list[dict] = []
+        self.meta: dict | None = None
+
+    def demand(self) -> tuple[tuple[_Fill, int], tuple[_Fill, int]]:
+        return (self.dyn, self.n), (self.comp, max(self.n, self.N))
+
+    def ready(self) -> bool:
+        return all(f.ready(c) for f, c in self.demand())
+
+    def step(self) -> bool:
+        """Estimate from the stored samples and decide: True when the run is finished."""
+        n, N, spec = self.n, self.N, self.spec
+        dyn = self.dyn.values(list(TARGETS) + [QS_PREFIX + k for k in TARGETS], n)
+        comp = self.comp.values([QS_PREFIX + k for k in TARGETS], max(n, N))
+        est = estimates_from(dyn, comp, n, N)
+        reached = max(half_width(d) for d in est.values())
+        self.rounds.append({"n": n, "N": N, "precision": reached})
+        at_cap = n >= spec.max_samples - spec.max_samples % LANE_GROUP and N >= spec.max_companion
+        if not (reached <= spec.target or at_cap):
+            n1, N1 = next_allocation(est, n, N, spec, self.w)
+            if (n1, N1) == (n, N):
+                if N < spec.max_companion:
+                    N1 = min(spec.max_companion, 2 * N)
+                elif n < spec.max_samples:
+                    n1 = min(spec.max_samples, n + LANE_GROUP)
+            if (n1, N1) != (n, N):
+                self.n, self.N = n1, N1
+                return False
+        meta = _manifest(self.path)
+        meta.update({"rounds": self.rounds, "n": n, "N": N, "precision_reached": reached,
+                     "target_reached": bool(reached <= spec.target)})
+        _write_manifest(self.path, meta)
+        self.meta = meta
+        return True
+
+
+def _drive(pool, cells: list[_Cell], progress_bar=None) -> None:
+    """Run the cells side by side until every one is finished.
+
+    The chunks of all cells' current rounds share the executor (at most two per worker in
+    flight; a cell's next round goes to the front of the queue), and a cell decides its next
+    round as soon as its samples are stored, while the workers go on with the other cells. A
+    chunk of a shared companion store is computed once for all its cells. Every decision is
+    a function of the stored samples only, so the result does not depend on the order in
+    which chunks finish."""
+    from collections import deque
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    from .mc.runner import ExecutorFailure, collect_result, evaluate_chunk, store_finished
+
+    queue: deque = deque()
+    in_flight: dict = {}
+    limit = 2 * max(1, getattr(pool, "n_workers", 1))
+
+    def request(cell, front: bool) -> None:
+        new = [(fill, chunk) for fill, count in cell.demand() for chunk in fill.request(count)]
+        if front:
+            queue.extendleft(reversed(new))
+        else:
+            queue.extend(new)
+
+    def store_one(fut) -> None:
+        fill, chunk = in_flight.pop(fut)
+        fill.store(collect_result(fut, chunk, fill.writer))
+
+    for cell in cells:
+        request(cell, front=False)
+    waiting = list(cells)
+    try:
+        while waiting:
+            for cell in [c for c in waiting if c.ready()]:
+                if cell.step():
+                    waiting.remove(cell)
+                    if progress_bar is not None:
+                        progress_bar.set_postfix_str(f"{cell.label} n={cell.n} N={cell.N} "
+                                                     f"±{100 * cell.rounds[-1]['precision']:.1f} %")
+                        progress_bar.update(1)
+                else:
+                    request(cell, front=True)
+            if not waiting:
+                break
+            while queue and len(in_flight) < limit:
+                fill, chunk = queue.popleft()
+                fut = pool.submit(evaluate_chunk, fill.evaluate, fill.cfg, chunk, fill.seed, fill.n_cap, frozenset())
+                in_flight[fut] = (fill, chunk)
+            if not in_flight:
+                if any(c.ready() for c in waiting):  # a resumed run: the next round is stored already
+                    continue
+                raise RuntimeError("precision run: cells wait for samples that were never requested")
+            done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+            for fut in done:
+                store_one(fut)
+    except (ExecutorFailure, KeyboardInterrupt):
+        store_finished(in_flight, store_one)  # keep every finished chunk, then stop
+        raise
+    finally:
+        for fut in in_flight:
+            fut.cancel()
+
+
+def _cost(cfg: dict, spec: PrecisionSpec, seed: int) -> float:
+    from .mc.evaluate import prepare
+
+    return cost_ratio(prepare(cfg, spec.max_samples, seed).model)
+
+
 def run_to_precision(cfg: dict, path, spec: PrecisionSpec, *, pool, seed: int = 0, chunk_size=None,
                      progress_bar=None, label: str = "") -> dict:
     """Run one configuration in rounds until the target; returns the manifest (with the rounds)."""
-    from .mc.evaluate import evaluate, evaluate_companion, prepare
+    from .mc.evaluate import evaluate, evaluate_companion
 
     path = Path(path)
-    meta = _manifest(path)
-    w = cost_ratio(prepare(cfg, spec.max_samples, seed).model)
-    n = min(FIRST_DYNAMIC, spec.max_samples - spec.max_samples % LANE_GROUP)
-    N = min(FIRST_COMPANION, spec.max_companion)
-    rounds = []
-    while True:
-        _fill(pool, path / "dynamic", evaluate, cfg, n, spec.max_samples, seed, chunk_size)
-        _fill(pool, path / "companion", evaluate_companion, cfg, N, spec.max_companion, seed, chunk_size)
-        est = cell_estimates(path, n, N)
-        reached = max(half_width(d) for d in est.values())
-        rounds.append({"n": n, "N": N, "precision": reached})
-        if progress_bar is not None:
-            progress_bar.set_postfix_str(f"{label} n={n} N={N} ±{100 * reached:.1f} %")
-        at_cap = n >= spec.max_samples - spec.max_samples % LANE_GROUP and N >= spec.max_companion
-        if reached <= spec.target or at_cap:
-            break
-        n1, N1 = next_allocation(est, n, N, spec, w)
-        if (n1, N1) == (n, N):
-            if N < spec.max_companion:
-                N1 = min(spec.max_companion, 2 * N)
-            elif n < spec.max_samples:
-                n1 = min(spec.max_samples, n + LANE_GROUP)
-            else:
-                break
-        n, N = n1, N1
-    meta.update({"rounds": rounds, "n": n, "N": N, "precision_reached": reached,
-                 "target_reached": bool(reached <= spec.target)})
-    _write_manifest(path, meta)
-    return meta
-
-
-def _fill(pool, store: Path, evaluate, cfg, count: int, n_cap: int, seed: int, chunk_size) -> None:
-    """Evaluate the samples 0..count-1 of ``store`` that are not done (whole lane groups per chunk)."""
-    from concurrent.futures import FIRST_COMPLETED, wait
-
-    from .mc.runner import collect_result, evaluate_chunk
-    from .mc.store import StoreWriter
-
-    writer = StoreWriter(store)
-    todo = writer.pending()
-    todo = todo[todo < count]
-    if todo.size == 0:
-        return
-    n_workers = max(1, getattr(pool, "n_workers", 1))
-    size = chunk_size or max(LANE_GROUP, int(math.ceil(todo.size / (4 * n_workers) / LANE_GROUP)) * LANE_GROUP)
-    if evaluate.__name__ == "evaluate_companion":
-        size = chunk_size or max(256, int(math.ceil(todo.size / (2 * n_workers))))
-    chunks = [todo[s:s + size] for s in range(0, todo.size, size)]
-    futures = {pool.submit(evaluate_chunk, evaluate, cfg, c, seed, n_cap, frozenset()): c for c in chunks}
-    pending = set(futures)
-    while pending:
-        done, pending = wait(pending, return_when=FIRST_COMPLETED)
-        for fut in done:
-            writer.write_chunk(collect_result(fut, futures[fut], writer))
+    dyn = _Fill(path / "dynamic", evaluate, cfg, spec.max_samples, seed, chunk_size or DYNAMIC_CHUNK)
+    comp = _Fill(companion_store(path), evaluate_companion, cfg, spec.max_companion, seed,
+                 chunk_size or COMPANION_CHUNK)
+    cell = _Cell(cfg, path, dyn, comp, spec, _cost(cfg, spec, seed), label)
+    _drive(pool, [cell], progress_bar)
+    return cell.meta
 
 
 def precision_summary(path, names=None, n_boot: int = 2000) -> list[dict]:
@@ -330,7 +474,7 @@ def precision_summary(path, names=None, n_boot: int = 2000) -> list[dict]:
     est = cell_estimates(path, n, N, names=[k for k in names if k in COMPANION_OF], n_boot=n_boot)
     from .mfstats import mf_describe
 
-    dyn = _values(path / "dynamic", [k for k in names if k not in COMPANION_OF], n)
+    dyn = _values(path / "dynamic", [k for k in names if k not in COMPANION_OF], n, check=False)
     for k in names:
         if k not in est:
             est[k] = mf_describe(dyn[k], n_boot=n_boot)
@@ -407,7 +551,6 @@ def run_precision(cfg: dict, store, target: float, max_samples: int | None = Non
     with make_executor(executor, workers=workers, scheduler=scheduler, preload=("slabtrack.mc.evaluate",)) as pool:
         with tqdm(total=1, desc="precision", disable=not (progress and sys.stderr.isatty())) as bar:
             meta = run_to_precision(cfg, path, spec, pool=pool, seed=seed, chunk_size=chunk_size, progress_bar=bar)
-            bar.update(1)
     return meta
 
 
@@ -416,13 +559,20 @@ def run_study_precision(study, store, target: float, max_samples: int | None = N
                         force=False, progress=True) -> Path:
     """Run every cell of ``study`` (a :class:`slabtrack.study.Study`) to a precision target.
 
-    Each cell is a precision-run folder ``cells/cell_<i>_<j>…``; the cells share the sample
-    seeds (common random numbers, docs/theory.md §13.3). Cells run one after the other, each
-    round's chunks spread over all workers."""
+    Each cell is a precision-run folder ``cells/cell_<i>_<j>…`` with its dynamic store; the
+    cells share the sample seeds (common random numbers, docs/theory.md §13.3). Cells whose
+    configurations differ only in the speed (:func:`slabtrack.pairing.shares_companion`)
+    share one companion-only store, ``companions/cell_<…>`` named after the first of them and
+    computed with its configuration: their beds are the same per sample index and the
+    observation-point companion does not depend on the speed. All cells run side by side,
+    their chunks spread over all workers."""
     from tqdm import tqdm
 
     from .config import config_to_json
+    from .mc.evaluate import evaluate, evaluate_companion
     from .mc.executors import make_executor
+    from .mc.store import check_resumable, create_store
+    from .pairing import companion_groups
     from .study import _MARK, _cell_path, refuse_changed_definition
 
     target, max_samples = check_precision_options(target, max_samples)
@@ -455,13 +605,32 @@ def run_study_precision(study, store, target: float, max_samples: int | None = N
     if not index.exists():
         index.write_text(json.dumps(meta, indent=1))
     spec = PrecisionSpec(target, max_samples)
+    seed = study.seed
+    size_d, size_c = chunk_size or DYNAMIC_CHUNK, chunk_size or COMPANION_CHUNK
+    fills: dict[Path, _Fill] = {}
+    runs = []
+    for group in companion_groups([c[2] for c in cells]):
+        first = cells[group[0]]
+        shared = store / "companions" / _cell_path(store, first[0]).name
+        for k in group:
+            idx, _, cfg = cells[k]
+            path = _cell_path(store, idx)
+            prepare_store(path, cfg, spec, seed, resume=True, force=False,
+                          companion=os.path.relpath(shared, path))
+            own = companion_store(path)  # a cell made before the sharing keeps its own store
+            if own not in fills:
+                use = first[2] if own == shared else cfg
+                if not own.exists():
+                    create_store(own, use, spec.max_companion, seed)
+                else:
+                    check_resumable(own, use, spec.max_companion, seed)
+                fills[own] = _Fill(own, evaluate_companion, use, spec.max_companion, seed, size_c)
+            dyn = _Fill(path / "dynamic", evaluate, cfg, spec.max_samples, seed, size_d)
+            runs.append(_Cell(cfg, path, dyn, fills[own], spec, _cost(cfg, spec, seed),
+                              "cell " + "_".join(map(str, idx))))
     with make_executor(executor, workers=workers, scheduler=scheduler, preload=("slabtrack.mc.evaluate",)) as pool:
         with tqdm(total=len(cells), unit="cell", desc="study", disable=not (progress and sys.stderr.isatty())) as bar:
-            for idx, _, cfg in cells:
-                path = prepare_store(_cell_path(store, idx), cfg, spec, study.seed, resume=True, force=False)
-                run_to_precision(cfg, path, spec, pool=pool, seed=study.seed, chunk_size=chunk_size,
-                                 progress_bar=bar, label="cell " + "_".join(map(str, idx)))
-                bar.update(1)
+            _drive(pool, runs, bar)
     return store
 
 

@@ -44,7 +44,7 @@ class _Cells:
                 m = _manifest(path)
                 if m.get("n"):
                     self.meta[idx] = (path, m)
-        self._cache = {}
+        self._stored_values, self._comp, self._checked = {}, {}, set()
 
     def index(self, where: dict):
         idx = []
@@ -60,20 +60,37 @@ class _Cells:
                 return None
         return tuple(idx)
 
-    def samples(self, idx, var, n=None, N=None) -> CellSamples | None:
-        from .precision import _values
+    def _stored(self, idx) -> tuple[dict, dict]:
+        """The values of a cell, read once: dynamic (the four paper quantities and their
+        companions, 0..n-1) and companion-only (0..max(n, N)-1; a shared store read once)."""
+        from .precision import TARGETS, _values, companion_store
 
+        if idx not in self._stored_values:
+            path, m = self.meta[idx]
+            n, N = m["n"], m["N"]
+            dyn = _values(path / "dynamic", list(TARGETS) + [QS_PREFIX + k for k in TARGETS], n, check=False)
+            comp_path = companion_store(path)
+            key = (comp_path, max(n, N))
+            if key not in self._comp:
+                checked = comp_path in self._checked
+                self._checked.add(comp_path)
+                self._comp[key] = _values(comp_path, [QS_PREFIX + k for k in TARGETS], max(n, N), check=not checked)
+            self._stored_values[idx] = (dyn, self._comp[key])
+        return self._stored_values[idx]
+
+    def samples(self, idx, var, n=None, N=None) -> CellSamples | None:
+        """The paired and companion-only samples of ``var`` in a cell, cut to (n, N): the
+        paired companions from the companion-only store, as in the run's decisions
+        (:func:`slabtrack.precision.estimates_from`)."""
         if idx not in self.meta:
             return None
-        path, m = self.meta[idx]
+        _, m = self.meta[idx]
         n = min(n or m["n"], m["n"])
         N = min(N or m["N"], m["N"])
-        key = (idx, var, n, N)
-        if key not in self._cache:
-            dyn = _values(path / "dynamic", [var, QS_PREFIX + var], n)
-            rest = _values(path / "companion", [QS_PREFIX + var], N)[QS_PREFIX + var][n:] if N > n else ()
-            self._cache[key] = CellSamples(dyn[var], dyn[QS_PREFIX + var], rest)
-        return self._cache[key]
+        dyn, comp = self._stored(idx)
+        c = comp[QS_PREFIX + var]
+        x = c[:n] if np.any(np.isfinite(c)) else dyn[QS_PREFIX + var][:n]
+        return CellSamples(dyn[var][:n], x, c[n:N] if N > n else ())
 
     def common(self, idxs):
         ms = [self.meta[i][1] for i in idxs if i in self.meta]

@@ -6,8 +6,8 @@ optional rail irregularity), runs one passage from the static equilibrium, and r
 per-sample summaries of :func:`slabtrack.results.summaries`. A sample that fails (diverges,
 contact iteration fails) is recorded with its error message; the others go on.
 
-Models and samplers are cached per process, keyed by the configuration, so a worker builds
-them once per run (the field factorisation of a correlated bed can take a second).
+Models and samplers are cached per process (the last few), keyed by the configuration, so a
+worker builds them once per run (the field factorisation of a correlated bed can take a second).
 """
 
 from __future__ import annotations
@@ -28,6 +28,9 @@ __all__ = ["evaluate", "evaluate_companion", "Realisation", "prepare", "total_ir
            "require_random"]
 
 _CACHE: dict = {}
+#: Realisations kept per process: a precision study interleaves the chunks of several cells
+#: and of their dynamic and companion-only stores (a correlated bed's factor takes 0.1-0.3 s).
+_CACHE_SIZE = 8
 
 
 class Realisation:
@@ -132,7 +135,8 @@ def prepare(config: dict, n_samples: int, root_seed: int) -> Realisation:
     """Cached :class:`Realisation` for (config, n_samples, root_seed) in this process."""
     key = (config_to_json(config), int(n_samples), int(root_seed))
     if key not in _CACHE:
-        _CACHE.clear()
+        while len(_CACHE) >= _CACHE_SIZE:  # the oldest goes (dicts keep insertion order)
+            _CACHE.pop(next(iter(_CACHE)))
         _CACHE[key] = Realisation(config, n_samples, root_seed)
     return _CACHE[key]
 
