@@ -128,7 +128,10 @@ def _joint_replicates(cells, n_boot, rng):
         Z = np.concatenate([np.stack([r - c, (r - c) ** 2], axis=1) for (_, _, r), c in zip(data, shifts)], axis=1)
         if n_boot * M <= _EXACT_LIMIT:
             ridx = rng.integers(0, M, size=(n_boot, M))
-            rest_means = np.stack([Z[ridx[b]].mean(axis=0) for b in range(n_boot)])
+            # replicate b's mean of the resampled rows = (its counts per row) @ Z / M: one
+            # matrix product instead of B gathers (the same resamples)
+            counts = np.bincount((ridx + M * np.arange(n_boot)[:, None]).ravel(), minlength=n_boot * M)
+            rest_means = counts.reshape(n_boot, M).astype(float) @ Z / M
         else:
             mu_z = Z.mean(axis=0)
             cov_z = np.atleast_2d(np.cov(Z, rowvar=False)) / M

@@ -202,6 +202,11 @@ def build_report(ds, outpath, *, fmt: str = "html", verification: Sequence[Mappi
     missing = missing_cells(ds)
     stats = {v: sp.cell_statistics(ds, v, n_boot=n_boot, seed=seed, confidence=confidence)
              for v in PAPER_QUANTITIES if v in ds.data_vars}
+    precision = None
+    if ds.attrs.get("precision_store"):  # the multi-fidelity estimates, before tables and figures use them
+        from . import report_precision as rp
+
+        precision = rp.mf_statistics(stats, ds.attrs["precision_store"])
     cell = dict(cell) if cell is not None else default_cell(ds)
     t4 = sp.table4(ds, cell, n_boot=0, confidence=confidence) if stats else []
     cov_rows = cov_table(ds, stats)
@@ -270,19 +275,20 @@ def build_report(ds, outpath, *, fmt: str = "html", verification: Sequence[Mappi
                table4=t4, cell=cell, cov_rows=cov_rows, stats=stats, findings=findings,
                figures=fig_items, extras=extra_items, verification=ver_rows,
                ver_cols=ver_cols, confidence=confidence, n_boot=n_boot, ds=ds)
-    _precision_and_mesh(ctx, report, outdir, stem)
+    _precision_and_mesh(ctx, report, outdir, stem, precision)
     outpath.write_text(render(build_document(ctx), fmt), encoding="utf-8")
     return report
 
 
-def _precision_and_mesh(ctx, report, outdir, stem) -> None:
-    """Precision-run statistics and paired findings (:mod:`slabtrack.report_precision`), and the
+def _precision_and_mesh(ctx, report, outdir, stem, precision=None) -> None:
+    """Precision-run statistics and paired findings (:mod:`slabtrack.report_precision`;
+    ``precision``: what :func:`slabtrack.report_precision.mf_statistics` returned), and the
     mesh dependence of an ``iid`` bed; the CSVs of the changed tables are rewritten."""
     from . import report_precision as rp
 
     ds = ctx["ds"]
-    if ds.attrs.get("precision_store"):
-        rp.apply(ctx, ds.attrs["precision_store"])
+    if precision is not None:
+        rp.apply(ctx, precision)
         ctx["missing"] = []  # samples beyond a cell's n were not needed, not missing
         report.missing = []
         ctx["summary"] = dict(ctx["summary"], n_total=ctx["summary"]["n_done"], n_missing=0)

@@ -99,12 +99,20 @@ class _Cells:
         return min(m["n"] for m in ms), min(m["N"] for m in ms)
 
 
-def apply(ctx: dict, store, n_boot: int = 1000) -> None:
-    """Replace the statistics and findings of a report context ``ctx`` by the precision-run ones."""
+def mf_statistics(stats, store, n_boot: int = 1000) -> tuple:
+    """Overwrite the per-cell statistics ``stats`` ({var: DataArray}) of a precision study
+    with the multi-fidelity estimates and intervals, so that the tables, the figures and the
+    findings of the report use them. Returns what :func:`apply` needs."""
     cells = _Cells(store)
+    return cells, _mf_statistics(stats, cells, n_boot), n_boot
+
+
+def apply(ctx: dict, precision: tuple) -> None:
+    """Complete a report context ``ctx`` whose statistics :func:`mf_statistics` replaced:
+    the precision columns of the CoV table, the paired findings, the precision summary."""
+    cells, mf, n_boot = precision
     from .report_data import cov_table
 
-    mf = _mf_statistics(ctx["stats"], cells, n_boot)
     ctx["cov_rows"] = cov_table(ctx["ds"], ctx["stats"])
     for row in ctx["cov_rows"]:  # the fixed-n columns stay; estimator, N and VRF beside them
         idx = cells.index({d: row[d] for d in cells.dims if d in row})
@@ -118,6 +126,8 @@ def apply(ctx: dict, store, n_boot: int = 1000) -> None:
             _paired_change_row(row, cells, n_boot)
         elif row.get("rule") == "trend":
             _paired_trend_row(row, cells, n_boot)
+        elif row.get("rule") == "ratio" and row["id"] == "C4":
+            _paired_ratio_row(row, cells, n_boot)
     reached = [m["precision_reached"] for _, m in cells.meta.values()]
     n_dyn = [m["n"] for _, m in cells.meta.values()]
     n_comp = [m["N"] for _, m in cells.meta.values()]
@@ -232,6 +242,37 @@ def _paired_trend_row(row, cells: _Cells, n_boot: int) -> None:
     else:
         row["verdict"] = fd.UNDECIDED
     row["rule"] = "trend (paired)"
+
+
+def _paired_ratio_row(row, cells: _Cells, n_boot: int) -> None:
+    """C4 (CoV of the slab displacement 45 % above that of the rail): per cell, the paired
+    change CoV(slab) / CoV(rail) - 1 of the two outputs of the same samples
+    (:func:`slabtrack.mfstats.paired_change`, multi-fidelity inside); the verdict by majority
+    of the cells, as the trend findings by majority of the lines."""
+    paper = 45.0
+    results = []
+    for idx in sorted(cells.meta):
+        rail, slab = cells.samples(idx, "obs_rail_displacement"), cells.samples(idx, "obs_slab_displacement")
+        results.append(paired_change(rail, slab, "cov", n_boot=n_boot))
+    if not results:
+        return
+    ch = np.array([r["change"] for r in results])
+    verdicts = [fd._change_verdict(r["change"], r["change_lo"], r["change_hi"], paper) for r in results]
+    agree, opp, total = verdicts.count(fd.REPRODUCED), verdicts.count(fd.CONTRADICTED), len(results)
+    above = sum(r["change_lo"] > 0 for r in results)
+    row.update(value=float(np.median(ch)), lo=float(ch.min()), hi=float(ch.max()),
+               value_kind="median over the cells of the paired CoV(slab)/CoV(rail) - 1 (lo/hi: min/max)",
+               measured=f"median {fd._pct(float(np.median(ch)))} over {total} cells (range {fd._pct(float(ch.min()))} "
+                        f"to {fd._pct(float(ch.max()))}); slab CoV significantly above rail CoV in {above} of {total} "
+                        f"cells; paired interval consistent with +45 % in {agree}, significantly off it in {opp}, "
+                        f"undecided in {total - agree - opp}")
+    if agree >= total / 2 and agree > opp:
+        row["verdict"] = fd.REPRODUCED
+    elif opp >= total / 2 and opp > agree:
+        row["verdict"] = fd.CONTRADICTED
+    else:
+        row["verdict"] = fd.UNDECIDED
+    row["rule"] = "ratio (paired)"
 
 
 def mesh_check(cfg: dict, n_samples: int = 400, seed: int = 0) -> dict:
