@@ -74,3 +74,30 @@ def test_pairing_kinds_for_mesh_and_field_changes(tmp_path):
     fb = {**a, "random": {**a["random"], "model": "field", "correlation_length": 4.0}}
     kind, reason = pairing(fa, fb)
     assert kind == "correlated" and "correlation_length" in reason
+
+
+def test_cells_differing_only_in_speed_share_the_companion_bit_for_bit(tmp_path):
+    """The observation-point companion of the paper case does not depend on the speed: the
+    companion-only values of 50 and 160 km/h are equal bit for bit, and equal to the companions
+    the dynamic passages store; cells differing in thickness or CoV do not share."""
+    from slabtrack.mc.evaluate import evaluate, evaluate_companion
+    from slabtrack.pairing import companion_groups, shares_companion
+    from slabtrack.quasistatic import QS_PREFIX
+
+    cells, st = _cells(tmp_path)
+    a, b = cells[(0, 1, 0)], cells[(1, 1, 0)]
+    assert shares_companion(a, b)
+    assert not shares_companion(a, cells[(0, 0, 0)]) and not shares_companion(a, cells[(0, 1, 1)])
+    order = sorted(cells)
+    groups = companion_groups([cells[i] for i in order])
+    assert [[order[k] for k in g] for g in groups] == [[(0, j, k), (1, j, k)] for j in range(2) for k in range(2)]
+    idx = np.arange(64)
+    ca = evaluate_companion(a, idx, st.seed, 64).summaries
+    cb = evaluate_companion(b, idx, st.seed, 64).summaries
+    assert ca.keys() == cb.keys() and len(ca) == 4
+    for k in ca:
+        np.testing.assert_array_equal(ca[k], cb[k], err_msg=k)
+        assert np.all(np.isfinite(ca[k])) and np.std(ca[k]) > 0
+    dyn = evaluate(b, idx[:4], st.seed, 64).summaries  # the dynamic passages' own companions
+    for k in ca:
+        np.testing.assert_array_equal(dyn[k][:4], ca[k][:4], err_msg=k)

@@ -183,14 +183,14 @@ def test_precision_study_report_states_precision_and_uses_paired_findings(small)
     text = (small / "r.md").read_text()
     assert "precision reached" in text and "every cell reached the target" in text
     assert "'iid'" in text and "ratio" in text  # the mesh note with this study's h/2 check
-    rows = list(csv.DictReader(open(small / "r_findings.csv")))
+    rows = list(csv.DictReader((small / "r_findings.csv").read_text().splitlines()))
     s1 = next(r for r in rows if r["id"] == "S1")
     assert s1["rule"] == "change (paired)" and "paired interval" in s1["measured"]
     assert float(s1["hi"]) - float(s1["lo"]) < 0.1  # a paired CoV change is decided to within ±5 %
     assert any(r["rule"] == "trend (paired)" for r in rows)
-    prec = list(csv.DictReader(open(small / "r_precision.csv")))
+    prec = list(csv.DictReader((small / "r_precision.csv").read_text().splitlines()))
     assert len(prec) == 8 and all(float(r["precision"]) <= 0.1 for r in prec)
-    cov = list(csv.DictReader(open(small / "r_cov.csv")))
+    cov = list(csv.DictReader((small / "r_cov.csv").read_text().splitlines()))
     for k in ("rail_displacement_cov", "rail_displacement_cov_lo", "rail_displacement_n", "rail_displacement_N",
               "rail_displacement_estimator", "rail_displacement_vrf", "slab_moment_precision"):
         assert k in cov[0], k
@@ -231,3 +231,63 @@ def test_study_precision_on_a_fixed_n_study_store_is_refused(small):
     assert sorted(p.name for p in (small / "stn" / "cells").iterdir()) == before
     code, out = _cli(["study", str(small / "study.toml"), "--precision", "1.5", "--store", str(small / "stn2")])
     assert code == 2 and out.startswith("error: --precision") and not (small / "stn2").exists()
+
+
+def _study_arrays(store: Path) -> dict:
+    out = {}
+    for part in sorted((store / "cells").iterdir()) + sorted((store / "companions").iterdir()):
+        sub = part / "dynamic" if (part / "dynamic").exists() else part
+        for k, v in open_store(sub).data_vars.items():
+            if v.dtype.kind == "f":
+                out[f"{part.parent.name}/{part.name}/{k}"] = v.values
+    return out
+
+
+def test_study_cells_differing_in_speed_share_one_companion_store(small):
+    """The companion-only samples of the cells that differ only in speed are computed once; a
+    cell of the study gives bit for bit the result of its own precision run, and a study cut
+    in its shared companion store resumes to the same bits."""
+    import shutil
+
+    from slabtrack.mc.store import _open_group
+    from slabtrack.precision import companion_store, run_study_precision
+    from slabtrack.study import load_study
+
+    (small / "study.toml").write_text(STUDY)
+    st = load_study(small / "study.toml")
+    store = run_study_precision(st, small / "shared", 0.1, executor="processes", workers=2, progress=False)
+    shared = sorted(p.name for p in (store / "companions").iterdir())
+    assert shared == [f"cell_0_{j}_{k}" for j in range(2) for k in range(2)]  # speed is the first axis
+    cells = {idx: cfg for idx, _, cfg in st.cells()}
+    for idx in cells:
+        path = store / "cells" / ("cell_" + "_".join(map(str, idx)))
+        assert companion_store(path) == store / "companions" / f"cell_0_{idx[1]}_{idx[2]}"
+        assert not (path / "companion").exists()
+    # the 80 km/h cell (not the one whose configuration computed the shared store) on its own
+    one = run_precision(cells[(1, 1, 1)], small / "one", 0.1, executor="serial", progress=False)
+    cell = store / "cells" / "cell_1_1_1"
+    assert json.loads((cell / "precision.json").read_text())["rounds"] == one["rounds"]
+    a = {r["quantity"]: r for r in precision_summary(cell, names=TARGETS)}
+    b = {r["quantity"]: r for r in precision_summary(small / "one", names=TARGETS)}
+    for q in TARGETS:
+        assert a[q]["estimator"] == "multi-fidelity"
+        for k in ("cov", "cov_lo", "cov_hi", "mean", "n", "N"):
+            assert a[q][k] == b[q][k], (q, k)
+    # cut the largest shared companion store back to 1000 samples and resume
+    ref = _study_arrays(store)
+    rounds = {p.name: json.loads((p / "precision.json").read_text())["rounds"] for p in (store / "cells").iterdir()}
+    shutil.copytree(store, small / "cut-study")
+    cut = small / "cut-study"
+    big = max((cut / "companions").iterdir(), key=lambda p: int(_open_group(p)["done"][...].sum()))
+    g = _open_group(big, mode="r+")
+    done = g["done"][...]
+    assert done[:1001].all()
+    done[1000:] = False
+    g["done"][...] = done
+    run_study_precision(st, cut, 0.1, executor="serial", resume=True, progress=False)
+    assert {p.name: json.loads((p / "precision.json").read_text())["rounds"]
+            for p in (cut / "cells").iterdir()} == rounds
+    again = _study_arrays(cut)
+    assert again.keys() == ref.keys()
+    for k in ref:
+        np.testing.assert_array_equal(ref[k], again[k], err_msg=k)
