@@ -243,7 +243,17 @@ def _study_arrays(store: Path) -> dict:
     return out
 
 
-def test_study_cells_differing_in_speed_share_one_companion_store(small):
+@pytest.fixture(scope="module")
+def shared_study(small):
+    from slabtrack.precision import run_study_precision
+    from slabtrack.study import load_study
+
+    (small / "study.toml").write_text(STUDY)
+    st = load_study(small / "study.toml")
+    return st, run_study_precision(st, small / "shared", 0.1, executor="processes", workers=2, progress=False)
+
+
+def test_study_cells_differing_in_speed_share_one_companion_store(small, shared_study):
     """The companion-only samples of the cells that differ only in speed are computed once; a
     cell of the study gives bit for bit the result of its own precision run, and a study cut
     in its shared companion store resumes to the same bits."""
@@ -251,11 +261,8 @@ def test_study_cells_differing_in_speed_share_one_companion_store(small):
 
     from slabtrack.mc.store import _open_group
     from slabtrack.precision import companion_store, run_study_precision
-    from slabtrack.study import load_study
 
-    (small / "study.toml").write_text(STUDY)
-    st = load_study(small / "study.toml")
-    store = run_study_precision(st, small / "shared", 0.1, executor="processes", workers=2, progress=False)
+    st, store = shared_study
     shared = sorted(p.name for p in (store / "companions").iterdir())
     assert shared == [f"cell_0_{j}_{k}" for j in range(2) for k in range(2)]  # speed is the first axis
     cells = {idx: cfg for idx, _, cfg in st.cells()}
@@ -291,3 +298,46 @@ def test_study_cells_differing_in_speed_share_one_companion_store(small):
     assert again.keys() == ref.keys()
     for k in ref:
         np.testing.assert_array_equal(ref[k], again[k], err_msg=k)
+
+
+def _grid_of(store, path):
+    meta = json.loads((store / "study.json").read_text())
+    idx = [int(i) for i in path.name.split("_")[1:]]
+    return {d: float(meta["coords"][k][i]) for k, (d, i) in enumerate(zip(meta["dims"], idx))}
+
+
+def test_report_figures_and_tables_show_the_multi_fidelity_estimates(small, shared_study, monkeypatch):
+    """The study figures of a precision study plot the multi-fidelity CoV and its interval of
+    every cell (not the plain statistics of its n dynamic samples), and the CoV table has them."""
+    from slabtrack import study_plots as sp
+    from slabtrack.report import build_report
+    from slabtrack.study import open_study
+
+    _, store = shared_study
+    seen = {}
+
+    def capture(ds, var, select=None, stats=None, **kw):
+        seen[var] = stats.copy()
+        return real(ds, var, select=select, stats=stats, **kw)
+
+    real = sp.plot_cov_vs_thickness
+    monkeypatch.setattr(sp, "plot_cov_vs_thickness", capture)
+    rep = build_report(open_study(store), small / "mf.md", fmt="md")
+    assert "obs_rail_displacement" in seen and rep.figures
+    from slabtrack.precision import _manifest, cell_estimates
+
+    checked = 0
+    for path in sorted((store / "cells").iterdir()):
+        m = _manifest(path)
+        at = _grid_of(store, path)
+        for q, d in cell_estimates(path, m["n"], m["N"]).items():
+            if q not in seen:
+                continue
+            da = seen[q][q]
+            assert d["estimator"] == "multi-fidelity"
+            for k in ("cov", "cov_lo", "cov_hi"):
+                assert float(da.sel(**at, statistic=k)) == d[k], (at, q, k)
+            checked += 1
+    assert checked >= 8
+    c4 = next(f for f in rep.findings if f["id"] == "C4")
+    assert c4["rule"] == "ratio (paired)" and "paired" in c4["value_kind"]
