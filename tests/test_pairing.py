@@ -4,8 +4,8 @@ import numpy as np
 from scipy import special
 
 from slabtrack.mc.evaluate import Realisation
-from slabtrack.pairing import pairing
-from slabtrack.study import load_study
+from slabtrack.study.pairing import pairing
+from slabtrack.study.grid import load_study
 
 STUDY = """
 [study]
@@ -57,7 +57,7 @@ def test_cells_differing_in_cov_share_the_standard_normal_draws(tmp_path):
 
 
 def _z(spec, k):
-    from slabtrack.bed import _truncnorm_args
+    from slabtrack.inputs.bed import _truncnorm_args
 
     a, m, s = _truncnorm_args(spec)
     u = (special.ndtr((k - m) / s) - special.ndtr(a)) / special.ndtr(-a)
@@ -81,8 +81,8 @@ def test_cells_differing_only_in_speed_share_the_companion_bit_for_bit(tmp_path)
     companion-only values of 50 and 160 km/h are equal bit for bit, and equal to the companions
     the dynamic passages store; cells differing in thickness or CoV do not share."""
     from slabtrack.mc.evaluate import evaluate, evaluate_companion
-    from slabtrack.pairing import companion_groups, shares_companion
-    from slabtrack.quasistatic import QS_PREFIX
+    from slabtrack.study.pairing import companion_groups, shares_companion
+    from slabtrack.solve.quasistatic import QS_PREFIX
 
     cells, st = _cells(tmp_path)
     a, b = cells[(0, 1, 0)], cells[(1, 1, 0)]

@@ -8,8 +8,8 @@ import pytest
 from click.testing import CliRunner
 
 from slabtrack.cli import main
-from slabtrack.config import load_config
-from slabtrack.precision import TARGETS, precision_summary, run_precision
+from slabtrack.config.loader import load_config
+from slabtrack.study.precision import TARGETS, precision_summary, run_precision
 from slabtrack.mc.store import open_store
 
 SMALL = """
@@ -202,7 +202,7 @@ def test_precision_study_report_states_precision_and_uses_paired_findings(small)
 
 
 def test_mesh_check_measures_the_sqrt_h_rule_for_iid_and_not_for_field(small):
-    from slabtrack.report_precision import mesh_check
+    from slabtrack.report.precision import mesh_check
 
     cfg = load_config(small / "small.toml")
     iid = mesh_check(cfg)
@@ -245,8 +245,8 @@ def _study_arrays(store: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def shared_study(small):
-    from slabtrack.precision import run_study_precision
-    from slabtrack.study import load_study
+    from slabtrack.study.precision import run_study_precision
+    from slabtrack.study.grid import load_study
 
     (small / "study.toml").write_text(STUDY)
     st = load_study(small / "study.toml")
@@ -260,7 +260,7 @@ def test_study_cells_differing_in_speed_share_one_companion_store(small, shared_
     import shutil
 
     from slabtrack.mc.store import _open_group
-    from slabtrack.precision import companion_store, run_study_precision
+    from slabtrack.study.precision import companion_store, run_study_precision
 
     st, store = shared_study
     shared = sorted(p.name for p in (store / "companions").iterdir())
@@ -309,9 +309,9 @@ def _grid_of(store, path):
 def test_report_figures_and_tables_show_the_multi_fidelity_estimates(small, shared_study, monkeypatch):
     """The study figures of a precision study plot the multi-fidelity CoV and its interval of
     every cell (not the plain statistics of its n dynamic samples), and the CoV table has them."""
-    from slabtrack import study_plots as sp
-    from slabtrack.report import build_report
-    from slabtrack.study import open_study
+    from slabtrack.report import study_plots as sp
+    from slabtrack.report.build import build_report
+    from slabtrack.study.grid import open_study
 
     _, store = shared_study
     seen = {}
@@ -324,7 +324,7 @@ def test_report_figures_and_tables_show_the_multi_fidelity_estimates(small, shar
     monkeypatch.setattr(sp, "plot_cov_vs_thickness", capture)
     rep = build_report(open_study(store), small / "mf.md", fmt="md")
     assert "obs_rail_displacement" in seen and rep.figures
-    from slabtrack.precision import _manifest, cell_estimates
+    from slabtrack.study.precision import _manifest, cell_estimates
 
     checked = 0
     for path in sorted((store / "cells").iterdir()):
