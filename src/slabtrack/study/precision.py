@@ -8,13 +8,18 @@ manifest::
 
     STORE/precision.json   target, caps, seed, the rounds run so far
     STORE/dynamic          dynamic passages (with their companions qs_*), indices 0..n-1
-    STORE/companion        companion-only samples (qs_obs_*), indices 0..N-1
+    STORE/companion        companion-only samples (qs_obs_*), indices 0..max(n, N)-1
+
+In a study the cells that differ only in speed share one companion-only store instead
+(``STUDY/companions/cell_…``, named in each cell's manifest as ``companion_store``;
+docs/theory.md §13.3), and all cells run side by side over one queue of chunks.
 
 It runs in rounds: dynamic samples in whole lane groups of 4, companion samples as needed,
 until the 95 % interval of the CoV of each of :data:`TARGETS` has a relative half-width
 (hi - lo) / (2 CoV) <= the target, or the caps are reached. The multi-fidelity estimators
-(:func:`slabtrack.stats.multifidelity.mf_describe`) use the n dynamic samples and their companions plus
-the companion-only samples n..N-1.
+(:func:`slabtrack.stats.multifidelity.mf_describe`) use the n dynamic samples with their
+companions (taken from the companion-only store, indices 0..n-1) plus the companion-only
+samples n..N-1.
 
 Every decision (the next n and N) is a deterministic function of the stored results and of
 a deterministic cost ratio (:func:`cost_ratio`), never of wall-clock timings, so a run is
