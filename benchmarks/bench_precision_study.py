@@ -10,7 +10,8 @@ half-width of the CoV interval of all four paper quantities, n_plain = n (h_mc /
 h_mc the plain bootstrap half-width from the same n dynamic samples (the half-width scales as
 1/sqrt(n)); summed over the cells and divided by the measured plain-MC throughput of
 benchmarks/bench_mc.py (benchmarks/results/mc.json, samples_per_s_default). Passage counts are
-printed too, so the figures can be rescaled to another machine.
+printed too, so the figures can be rescaled to another machine: ``companion_samples`` is the sum
+of the cells' N, ``companion_samples_computed`` what the shared companion stores hold.
 """
 
 from __future__ import annotations
@@ -59,8 +60,15 @@ def main():
         y = _values(cell / "dynamic", TARGETS, n)
         need = max(n * (half_width(mf_describe(y[q], n_boot=1000)) / args.precision) ** 2 for q in TARGETS)
         n_plain += int(np.ceil(need))
+    # companion-only samples computed: cells that differ only in speed share one store
+    from slabtrack.mc.store import _open_group
+
+    stores = sorted((store / "companions").iterdir()) if (store / "companions").exists() else [
+        c / "companion" for c in sorted((store / "cells").iterdir())]
+    computed = sum(int(_open_group(p)["done"][...].sum()) for p in stores)
     res = {"study": args.study, "precision": args.precision, "wall_s": wall, "dynamic_passages": n_dyn,
-           "companion_samples": n_comp, "worst_precision_reached": worst,
+           "companion_samples": n_comp, "companion_samples_computed": computed, "companion_stores": len(stores),
+           "worst_precision_reached": worst,
            "plain_mc_passages": n_plain, "plain_mc_samples_per_s": rate, "plain_mc_s": n_plain / rate,
            "speedup": n_plain / rate / wall, "load_start": load0, "load_end": load1, "cores": os.cpu_count()}
     print(json.dumps(res, indent=1))
