@@ -44,7 +44,7 @@ class _Cells:
                 m = _manifest(path)
                 if m.get("n"):
                     self.meta[idx] = (path, m)
-        self._cache = {}
+        self._stored_values, self._comp, self._checked = {}, {}, set()
 
     def index(self, where: dict):
         idx = []
@@ -60,20 +60,37 @@ class _Cells:
                 return None
         return tuple(idx)
 
-    def samples(self, idx, var, n=None, N=None) -> CellSamples | None:
-        from ..study.precision import _values
+    def _stored(self, idx) -> tuple[dict, dict]:
+        """The values of a cell, read once: dynamic (the four paper quantities and their
+        companions, 0..n-1) and companion-only (0..max(n, N)-1; a shared store read once)."""
+        from ..study.precision import TARGETS, _values, companion_store
 
+        if idx not in self._stored_values:
+            path, m = self.meta[idx]
+            n, N = m["n"], m["N"]
+            dyn = _values(path / "dynamic", list(TARGETS) + [QS_PREFIX + k for k in TARGETS], n, check=False)
+            comp_path = companion_store(path)
+            key = (comp_path, max(n, N))
+            if key not in self._comp:
+                checked = comp_path in self._checked
+                self._checked.add(comp_path)
+                self._comp[key] = _values(comp_path, [QS_PREFIX + k for k in TARGETS], max(n, N), check=not checked)
+            self._stored_values[idx] = (dyn, self._comp[key])
+        return self._stored_values[idx]
+
+    def samples(self, idx, var, n=None, N=None) -> CellSamples | None:
+        """The paired and companion-only samples of ``var`` in a cell, cut to (n, N): the
+        paired companions from the companion-only store, as in the run's decisions
+        (:func:`slabtrack.study.precision.estimates_from`)."""
         if idx not in self.meta:
             return None
-        path, m = self.meta[idx]
+        _, m = self.meta[idx]
         n = min(n or m["n"], m["n"])
         N = min(N or m["N"], m["N"])
-        key = (idx, var, n, N)
-        if key not in self._cache:
-            dyn = _values(path / "dynamic", [var, QS_PREFIX + var], n)
-            rest = _values(path / "companion", [QS_PREFIX + var], N)[QS_PREFIX + var][n:] if N > n else ()
-            self._cache[key] = CellSamples(dyn[var], dyn[QS_PREFIX + var], rest)
-        return self._cache[key]
+        dyn, comp = self._stored(idx)
+        c = comp[QS_PREFIX + var]
+        x = c[:n] if np.any(np.isfinite(c)) else dyn[QS_PREFIX + var][:n]
+        return CellSamples(dyn[var][:n], x, c[n:N] if N > n else ())
 
     def common(self, idxs):
         ms = [self.meta[i][1] for i in idxs if i in self.meta]
@@ -82,12 +99,20 @@ class _Cells:
         return min(m["n"] for m in ms), min(m["N"] for m in ms)
 
 
-def apply(ctx: dict, store, n_boot: int = 1000) -> None:
-    """Replace the statistics and findings of a report context ``ctx`` by the precision-run ones."""
+def mf_statistics(stats, store, n_boot: int = 1000) -> tuple:
+    """Overwrite the per-cell statistics ``stats`` ({var: DataArray}) of a precision study
+    with the multi-fidelity estimates and intervals, so that the tables, the figures and the
+    findings of the report use them. Returns what :func:`apply` needs."""
     cells = _Cells(store)
+    return cells, _mf_statistics(stats, cells, n_boot), n_boot
+
+
+def apply(ctx: dict, precision: tuple) -> None:
+    """Complete a report context ``ctx`` whose statistics :func:`mf_statistics` replaced:
+    the precision columns of the CoV table, the paired findings, the precision summary."""
+    cells, mf, n_boot = precision
     from .data import cov_table
 
-    mf = _mf_statistics(ctx["stats"], cells, n_boot)
     ctx["cov_rows"] = cov_table(ctx["ds"], ctx["stats"])
     for row in ctx["cov_rows"]:  # the fixed-n columns stay; estimator, N and VRF beside them
         idx = cells.index({d: row[d] for d in cells.dims if d in row})
@@ -101,6 +126,8 @@ def apply(ctx: dict, store, n_boot: int = 1000) -> None:
             _paired_change_row(row, cells, n_boot)
         elif row.get("rule") == "trend":
             _paired_trend_row(row, cells, n_boot)
+        elif row.get("rule") == "ratio" and row["id"] == "C4":
+            _paired_ratio_row(row, cells, n_boot)
     reached = [m["precision_reached"] for _, m in cells.meta.values()]
     n_dyn = [m["n"] for _, m in cells.meta.values()]
     n_comp = [m["N"] for _, m in cells.meta.values()]
@@ -215,6 +242,37 @@ def _paired_trend_row(row, cells: _Cells, n_boot: int) -> None:
     else:
         row["verdict"] = fd.UNDECIDED
     row["rule"] = "trend (paired)"
+
+
+def _paired_ratio_row(row, cells: _Cells, n_boot: int) -> None:
+    """C4 (CoV of the slab displacement 45 % above that of the rail): per cell, the paired
+    change CoV(slab) / CoV(rail) - 1 of the two outputs of the same samples
+    (:func:`slabtrack.stats.multifidelity.paired_change`, multi-fidelity inside); the verdict by majority
+    of the cells, as the trend findings by majority of the lines."""
+    paper = 45.0
+    results = []
+    for idx in sorted(cells.meta):
+        rail, slab = cells.samples(idx, "obs_rail_displacement"), cells.samples(idx, "obs_slab_displacement")
+        results.append(paired_change(rail, slab, "cov", n_boot=n_boot))
+    if not results:
+        return
+    ch = np.array([r["change"] for r in results])
+    verdicts = [fd._change_verdict(r["change"], r["change_lo"], r["change_hi"], paper) for r in results]
+    agree, opp, total = verdicts.count(fd.REPRODUCED), verdicts.count(fd.CONTRADICTED), len(results)
+    above = sum(r["change_lo"] > 0 for r in results)
+    row.update(value=float(np.median(ch)), lo=float(ch.min()), hi=float(ch.max()),
+               value_kind="median over the cells of the paired CoV(slab)/CoV(rail) - 1 (lo/hi: min/max)",
+               measured=f"median {fd._pct(float(np.median(ch)))} over {total} cells (range {fd._pct(float(ch.min()))} "
+                        f"to {fd._pct(float(ch.max()))}); slab CoV significantly above rail CoV in {above} of {total} "
+                        f"cells; paired interval consistent with +45 % in {agree}, significantly off it in {opp}, "
+                        f"undecided in {total - agree - opp}")
+    if agree >= total / 2 and agree > opp:
+        row["verdict"] = fd.REPRODUCED
+    elif opp >= total / 2 and opp > agree:
+        row["verdict"] = fd.CONTRADICTED
+    else:
+        row["verdict"] = fd.UNDECIDED
+    row["rule"] = "ratio (paired)"
 
 
 def mesh_check(cfg: dict, n_samples: int = 400, seed: int = 0) -> dict:
