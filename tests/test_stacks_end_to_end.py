@@ -187,3 +187,16 @@ def test_a_study_over_track_types_on_the_paper_base_is_refused_in_one_line(tmp_p
     code, out = _cli(["study", str(tmp_path / "study.toml"), "--store", str(tmp_path / "st")])
     assert code == 2 and out.startswith("error: study.grid.track.type = 'track.rail.EI'") and out.count("\n") == 1
     assert not (tmp_path / "st").exists()
+
+
+@pytest.mark.parametrize("key, value", [("mean", "40 MN/m^2"), ("sd", "4 MN/m^2"), ("floor", "1 MN/m^2")])
+def test_a_study_over_track_types_refuses_an_absolute_random_pad_stiffness(tmp_path, key, value):
+    """N/m² for a pad layer, N/m per seat for fastenings: one absolute value cannot serve both."""
+    base = RHEDA_TOML.replace('type = "rheda2000"\n', "")
+    cov = "" if key == "sd" else "cov = 0.2\n"  # sd alone sets the spread (with cov it would contradict the mean)
+    base = base[: base.index("[random.pad]")] + f'[random.pad]\n{cov}{key} = "{value}"\n'
+    (tmp_path / "base.toml").write_text(base)
+    (tmp_path / "study.toml").write_text(STUDY.format(base="base.toml"))
+    code, out = _cli(["study", str(tmp_path / "study.toml"), "--store", str(tmp_path / "st")])
+    assert code == 2 and out.startswith(f"error: study.grid.track.type = 'random.pad.{key}'") and out.count("\n") == 1, out
+    assert not (tmp_path / "st").exists()

@@ -48,6 +48,13 @@ def _check_track_type_base(base: dict) -> None:
             raise ConfigError("study.grid.track.type", key, f"the base config sets {key}, which would replace every track "
                               "type's own value: a study over track.type needs a base config that sets only the mesh, "
                               "the bed, the vehicle and [random] (study.base = a file; the default base is the paper case)")
+    pad = base.get("random", {}).get("pad") if isinstance(base.get("random"), dict) else None
+    for k in ("mean", "sd", "floor"):
+        if isinstance(pad, dict) and pad.get(k) is not None:
+            raise ConfigError("study.grid.track.type", f"random.pad.{k}", f"the base config gives random.pad.{k}, an absolute "
+                              "rail-pad stiffness: it is N/m² for a continuous pad layer but N/m per seat for discrete "
+                              "fastenings, so one value cannot serve every track type; give random.pad.cov only (the mean "
+                              "is then each track's own nominal stiffness)")
 
 
 @dataclass(frozen=True)
