@@ -117,18 +117,22 @@ def test_mc_interrupt_keeps_finished_chunks_and_resumes(tmp_path, executor, work
     cfg = tmp_path / "c.toml"
     cfg.write_text(CONFIG)
     store = tmp_path / "s.zarr"
-    cmd = [SLABTRACK, "mc", str(cfg), "-n", "400", "--store", str(store), "--executor", executor,
+    resumes = executor == "processes" and workers == 2 and to_group  # this case also runs the printed command
+    # a run long enough that it cannot finish before the signal, even when a loaded machine lets
+    # the workers run ahead of the process that stores their chunks; the resumed case stays short
+    n = 400 if resumes else 4000
+    cmd = [SLABTRACK, "mc", str(cfg), "-n", str(n), "--store", str(store), "--executor", executor,
            "--chunk-size", "4", "--no-progress"] + (["--workers", str(workers)] if workers else [])
     rc, out, before, after, left, took = _interrupt(cmd, store, to_group)
     assert rc == 130, out
     assert "Traceback" not in out and "wrote" not in out, out
     assert after >= before, f"finished chunks lost: {before} done before SIGINT, {after} after"
-    assert 0 < after < 400
-    assert f"{after} of 400 samples are stored" in out, out
+    assert 0 < after < n
+    assert f"{after} of {n} samples are stored" in out, out
     assert not left, f"processes left behind: {left}"
     resume = _resume_line(out)
     assert resume[-1] == "--resume" and resume[1:3] == ["mc", str(cfg)]
-    if executor == "processes" and workers == 2 and to_group:  # the printed command continues the run
+    if resumes:  # the printed command continues the run
         res = subprocess.run([SLABTRACK, *resume[1:]], capture_output=True, text=True, timeout=200)
         assert res.returncode == 0, res.stderr
         assert _done_count(store) == 400 and "wrote" in res.stdout
@@ -142,15 +146,15 @@ STUDY_CASES = [("serial", None, False), ("processes", 2, True), ("dask", 2, True
 def test_study_interrupt_keeps_finished_chunks(tmp_path, executor, workers, to_group):
     (tmp_path / "base.toml").write_text(CONFIG)
     study = tmp_path / "study.toml"
-    study.write_text('[study]\nbase = "base.toml"\nn_samples = 200\n[study.grid]\n"random.cov" = [0.1, 0.2]\n')
+    study.write_text('[study]\nbase = "base.toml"\nn_samples = 2000\n[study.grid]\n"random.cov" = [0.1, 0.2]\n')
     store = tmp_path / "st.zarr"
     cmd = [SLABTRACK, "study", str(study), "--store", str(store), "--executor", executor, "--chunk-size", "4",
            "--no-progress"] + (["--workers", str(workers)] if workers else [])
     rc, out, before, after, left, took = _interrupt(cmd, store, to_group)
     assert rc == 130, out
     assert "Traceback" not in out and "wrote" not in out, out
-    assert after >= before and 0 < after < 400, (before, after)
-    assert f"{after} of 400 samples are stored" in out, out
+    assert after >= before and 0 < after < 4000, (before, after)
+    assert f"{after} of 4000 samples are stored" in out, out
     assert not left, f"processes left behind: {left}"
     resume = _resume_line(out)
     assert resume[1:3] == ["study", str(study)] and resume[-1] == "--resume"
