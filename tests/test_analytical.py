@@ -37,7 +37,7 @@ TABLE_8_2 = [(5.04e8, 1.159, 0.057, 18.22, 8.17), (1.005e8, 1.309, 0.211, 18.47,
 
 
 @pytest.mark.parametrize("k2,w1,w2,m1,m2", TABLE_8_2)
-def test_static_table_physics_md_8_2(k2, w1, w2, m1, m2):
+def test_static_reference_table_theory_8_5(k2, w1, w2, m1, m2):
     r = static_response(DoubleBeam.paper(k2), [0.0], P)
     got = (r["rail_displacement"][0] * 1e3, r["slab_displacement"][0] * 1e3,
            r["rail_moment"][0] / 1e3, r["slab_moment"][0] / 1e3)
@@ -128,7 +128,7 @@ TABLE_1_3 = [(5.04e8, 442, 738, 59.7, 131), (1.005e8, 295, 738, 26.7, 131),
 
 
 @pytest.mark.parametrize("k2,vlo,vhi,flo,fhi", TABLE_1_3)
-def test_critical_speeds_and_cut_on_physics_md_1_3(k2, vlo, vhi, flo, fhi):
+def test_critical_speeds_and_cut_on_frequencies(k2, vlo, vhi, flo, fhi):
     b = DoubleBeam.paper(k2)
     v = critical_speeds(b)
     assert v[0] == pytest.approx(vlo, rel=0.01), f"v_lo {v[0]:.1f}, theory §8.5: {vlo}"
@@ -161,7 +161,7 @@ AMPLIFICATION = [(5.04e8, 50, 0.02), (5.04e8, 80, 0.05), (5.04e8, 120, 0.1), (5.
 
 
 @pytest.mark.parametrize("k2,kmh,pct", AMPLIFICATION)
-def test_low_speed_amplification_physics_md_1_3(k2, kmh, pct):
+def test_low_speed_amplification(k2, kmh, pct):
     b = DoubleBeam.paper(k2)
     w0 = static_response(b, [0.0], P)["rail_displacement"][0]
     w, s_pk = peak(b, kmh * KMH)

@@ -39,7 +39,7 @@ RMS_TABLE = [("german_low", 1.0, 80.0, 2.07, 2), ("german_low", 2.0, 50.0, 1.58,
 
 
 @pytest.mark.parametrize("name, lo, hi, printed, dec", RMS_TABLE)
-def test_rms_matches_physics_md(name, lo, hi, printed, dec):
+def test_rms_matches_the_published_values(name, lo, hi, printed, dec):
     got = rms(name, lo, hi) * 1e3
     assert got == pytest.approx(printed, rel=0.02), f"{name} {lo}-{hi} m: {got:.4f} mm vs {printed}"
     # stricter: the printed value is our value rounded to the printed number of decimals

@@ -109,7 +109,7 @@ def test_vehicle_matrices_symmetric_and_static_load_76kN():
     assert v.span == pytest.approx(2 * (8.6875 + 1.25))
 
 
-def test_vehicle_eigenfrequencies_match_physics_md_sanity_values():
+def test_vehicle_eigenfrequencies_match_the_sanity_values():
     """docs/theory.md §3.2: full 2D ICE3 with wheels on 120 MN/m supports: car body 0.80 Hz bounce,
     1.09 Hz pitch, bogies 6.3 / 10.4 Hz, wheelsets ≈ 41.5 Hz."""
     v = TenDofVehicle.build(PRESETS["ice3"], single_rail=False)
