@@ -235,13 +235,18 @@ def _paired_trend_row(row, cells: _Cells, n_boot: int) -> None:
                value_kind=f"median over the lines of d ln {stat} / d {along} (lo/hi: min/max)",
                measured=f"{agree}/{total} lines with a paired slope significantly in the claimed direction ({word}), "
                         f"{opp} significantly opposite, {total - agree - opp} undecided")
-    if agree >= total / 2 and agree > opp:
-        row["verdict"] = fd.REPRODUCED
-    elif opp >= total / 2 and opp > agree:
-        row["verdict"] = fd.CONTRADICTED
-    else:
-        row["verdict"] = fd.UNDECIDED
+    row["verdict"] = _majority(agree, opp, total)
     row["rule"] = "trend (paired)"
+
+
+def _majority(agree: int, opp: int, total: int) -> str:
+    """Verdict of a finding decided over several lines or cells: reproduced (contradicted) when at
+    least half of them decide it that way and more than decide it the other way, else undecided."""
+    if agree >= total / 2 and agree > opp:
+        return fd.REPRODUCED
+    if opp >= total / 2 and opp > agree:
+        return fd.CONTRADICTED
+    return fd.UNDECIDED
 
 
 def _paired_ratio_row(row, cells: _Cells, n_boot: int) -> None:
@@ -266,12 +271,7 @@ def _paired_ratio_row(row, cells: _Cells, n_boot: int) -> None:
                         f"to {fd._pct(float(ch.max()))}); slab CoV significantly above rail CoV in {above} of {total} "
                         f"cells; paired interval consistent with +45 % in {agree}, significantly off it in {opp}, "
                         f"undecided in {total - agree - opp}")
-    if agree >= total / 2 and agree > opp:
-        row["verdict"] = fd.REPRODUCED
-    elif opp >= total / 2 and opp > agree:
-        row["verdict"] = fd.CONTRADICTED
-    else:
-        row["verdict"] = fd.UNDECIDED
+    row["verdict"] = _majority(agree, opp, total)
     row["rule"] = "ratio (paired)"
 
 

@@ -174,32 +174,16 @@ def _band_cholesky(ab):
 
 @njit(cache=True)
 def _band_solve_many(ab, X):
-    """Solve ``L Lᵀ X = X`` in place for many right-hand sides X (n, R)."""
-    kd = ab.shape[0] - 1
-    n, R = X.shape
-    for j in range(n):
-        for k in range(1, min(kd, j) + 1):
-            c = ab[k, j - k]
-            for r in range(R):
-                X[j, r] -= c * X[j - k, r]
-        inv = 1.0 / ab[0, j]
-        for r in range(R):
-            X[j, r] *= inv
-    for j in range(n - 1, -1, -1):
-        for k in range(1, min(kd, n - 1 - j) + 1):
-            c = ab[k, j]
-            for r in range(R):
-                X[j, r] -= c * X[j + k, r]
-        inv = 1.0 / ab[0, j]
-        for r in range(R):
-            X[j, r] *= inv
+    """Solve ``L Lᵀ X = X`` in place for many right-hand sides X (n, R): :func:`_solve_sparse_cols`
+    with every row active and every row finished."""
+    _solve_sparse_cols(ab, X, np.zeros(X.shape[1], dtype=np.int64), 0)
 
 
 @njit(cache=True)
 def _solve_sparse_cols(ab, X, start, lo):
     """``L Lᵀ X = X`` in place for right-hand sides whose rows above ``start[r]`` are zero
     (``start`` non-decreasing), the result needed in rows ``>= lo`` only (rows below ``lo`` are
-    left unfinished). Same arithmetic as :func:`_band_solve_many` on the rows it touches."""
+    left unfinished). With ``start = 0`` and ``lo = 0`` it is the full banded solve."""
     kd = ab.shape[0] - 1
     n, R = X.shape
     nact = 0
